@@ -1,0 +1,364 @@
+"""TrafficSignalEnv: a PettingZoo ParallelEnv in which every traffic light is an agent."""
+
+from __future__ import annotations
+
+import contextlib
+import numbers
+import os
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from marl_tsc import scenario as scenarios
+from marl_tsc.metrics import EpisodeMetrics
+from marl_tsc.observations import OBSERVATIONS
+from marl_tsc.rewards import REWARDS
+from marl_tsc.signal import PhaseMachine, paper_phases
+from marl_tsc.sim import SimConfig, Simulation, StepReading
+from marl_tsc.state import AgentLayout, TrafficState
+from marl_tsc.topology import read_network
+
+
+@dataclass(frozen=True)
+class EnvOptions:
+    """Options of :class:`TrafficSignalEnv`; defaults are the paper's (Table I, section IV-B).
+
+    Attributes:
+        delta: green time span added by each decision, seconds (paper: 10).
+        yellow: yellow time shown before a phase change, seconds (paper: 3).
+        horizon: episode length in simulated seconds (paper: 1800).
+        observation: name in :data:`marl_tsc.observations.OBSERVATIONS`.
+        reward: name in :data:`marl_tsc.rewards.REWARDS`.
+        time_to_teleport: seconds a vehicle may stand before SUMO teleports it; -1 disables
+            teleports (the default, so that gridlock stays visible in the metrics).
+        sumo_args: extra SUMO command-line arguments.
+    """
+
+    delta: int = 10
+    yellow: int = 3
+    horizon: int = 1800
+    observation: str = "queue"
+    reward: str = "queue_diff"
+    time_to_teleport: float = -1
+    sumo_args: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("delta", "yellow", "horizon"):
+            value = getattr(self, name)
+            if not isinstance(value, numbers.Integral) or isinstance(value, bool):
+                raise TypeError(f"option {name!r} must be an int number of seconds, got {value!r}")
+        if self.delta < 1 or self.horizon < 1 or self.yellow < 0:
+            raise ValueError(
+                f"options need delta >= 1 s, horizon >= 1 s and yellow >= 0 s; got "
+                f"delta={self.delta}, horizon={self.horizon}, yellow={self.yellow}"
+            )
+        if not isinstance(self.time_to_teleport, numbers.Real) or isinstance(self.time_to_teleport, bool):
+            raise TypeError(
+                f"option 'time_to_teleport' must be a number of seconds, got {self.time_to_teleport!r}"
+            )
+        if not isinstance(self.sumo_args, (tuple, list)) or not all(
+            isinstance(a, str) for a in self.sumo_args
+        ):
+            raise TypeError(f"option 'sumo_args' must be a tuple of strings, got {self.sumo_args!r}")
+        for name, registry in (("observation", OBSERVATIONS), ("reward", REWARDS)):
+            value = getattr(self, name)
+            if not isinstance(value, str) or value not in registry:
+                raise ValueError(f"unknown {name} {value!r}; expected one of {sorted(registry)}")
+
+
+OPTION_NAMES = tuple(f.name for f in fields(EnvOptions))
+
+
+class TrafficSignalEnv(ParallelEnv):
+    """Traffic-signal control on a SUMO network; every traffic light is an agent.
+
+    ## Description
+    The paper's formulation (Guo et al., ITSC 2019, section III) on any network whose junctions
+    have the paper's layout: every decision step each agent picks one of its 8 signal phases.
+    Picking the current phase extends it by ``delta`` seconds; picking another first shows
+    ``yellow`` seconds of yellow on exactly the links that lose green, then the new phase for
+    ``delta`` seconds. SUMO runs in 1-second steps through libsumo.
+
+    Agents act in lockstep. A decision step lasts ``delta`` seconds, plus ``yellow`` seconds when
+    at least one agent changes phase; an agent that extends keeps its green through that yellow
+    time. With one agent (the paper intersection) this is exactly the paper's rule: 10 s when
+    extending, 3 + 10 s when changing.
+
+    ## Action Space
+    ``Discrete(8)`` per agent: the paper's phases (Fig. 2), in this order:
+
+    | action | phase        | green movements (right turns move with their through)  |
+    |--------|--------------|--------------------------------------------------------|
+    | 0      | NS_through   | N and S through + right                                |
+    | 1      | EW_through   | E and W through + right                                |
+    | 2      | NS_left      | N and S left                                           |
+    | 3      | EW_left      | E and W left                                           |
+    | 4      | N_all        | N through + right + left                               |
+    | 5      | S_all        | S through + right + left                               |
+    | 6      | E_all        | E through + right + left                               |
+    | 7      | W_all        | W through + right + left                               |
+
+    ``infos[agent]["action_mask"]`` (int8, shape (8,)) marks the valid actions (all of them on
+    the paper's layout); an invalid or out-of-range action raises ValueError.
+
+    ## Observation Space
+    Set by ``observation`` (:mod:`marl_tsc.observations`). Default ``"queue"``:
+    ``Box(0, inf, (12,), float32)``, halting vehicles on each incoming lane, approaches N, E, S,
+    W, lanes from the rightmost (see :class:`marl_tsc.observations.QueueObservation`).
+
+    ## Rewards
+    Set by ``reward`` (:mod:`marl_tsc.rewards`). Default ``"queue_diff"``: ``L_t - L_{t+1}``, the
+    decrease of the total halting vehicles on the agent's incoming lanes between two decisions.
+
+    ## Starting State
+    An empty network at simulation time 0, every junction showing phase 0 (NS_through).
+
+    ## Episode End
+    Truncation only, when ``horizon`` simulated seconds have passed (the last step is cut short
+    to end exactly at the horizon). ``terminations`` are always False: the time limit is not a
+    state of the traffic, so learners should bootstrap through it. At the end every agent's info
+    holds ``"episode"``: the metrics of :mod:`marl_tsc.metrics`, and the simulation is closed.
+
+    ## Infos
+    Every step, per agent: ``action_mask``, ``phase`` (index of the current green), ``time``
+    (simulation seconds).
+
+    ## Arguments
+    - ``net``: ``"single"`` (the paper intersection) or a path to a ``.net.xml``.
+    - ``demand``: ``"P1"``..``"P4"`` for ``"single"`` (Table III).
+    - ``seed``: SUMO seed of the first episode; ``reset(seed=s)`` sets it for that episode, and
+      ``reset()`` without a seed uses ``seed + number of earlier resets``.
+    - ``route_files``: route files for a network given as a path.
+    - options of :class:`EnvOptions`: ``delta``, ``yellow``, ``horizon``, ``observation``,
+      ``reward``, ``time_to_teleport``, ``sumo_args``.
+
+    libsumo holds one simulation per process: at most one env per process can be between reset
+    and the end of its episode (a second raises :class:`marl_tsc.sim.SimulationAlreadyRunning`).
+    """
+
+    metadata: ClassVar[dict] = {"name": "marl_tsc_v0", "render_modes": [], "is_parallelizable": True}
+
+    def __init__(
+        self,
+        net: str | os.PathLike = "single",
+        demand: str | None = "P1",
+        seed: int = 0,
+        route_files: list[str | os.PathLike] | None = None,
+        **options: Any,
+    ) -> None:
+        unknown = sorted(set(options) - set(OPTION_NAMES))
+        if unknown:
+            raise TypeError(f"unknown env option(s) {unknown}; expected some of {list(OPTION_NAMES)}")
+        if not isinstance(seed, numbers.Integral) or isinstance(seed, bool):
+            raise TypeError(f"seed must be an int, got {seed!r}")
+        if "sumo_args" in options:
+            options["sumo_args"] = tuple(options["sumo_args"])
+        self.options = EnvOptions(**options)
+        self.scenario = scenarios.resolve(net, demand, route_files)
+        self.network = read_network(self.scenario.net_file)
+        for routes in self.scenario.route_files:
+            scenarios.check_routes(routes, self.network)
+
+        self.possible_agents = list(self.network.junctions)
+        self.phases = {a: paper_phases(self.network.junctions[a]) for a in self.possible_agents}
+        self.layout = AgentLayout.build(
+            self.network, tuple(self.possible_agents), [len(self.phases[a]) for a in self.possible_agents]
+        )
+        self._observe = OBSERVATIONS[self.options.observation](self.layout)
+        self._reward = REWARDS[self.options.reward]
+        observation_space = self._observe.space()
+        self.observation_spaces = {a: observation_space for a in self.possible_agents}
+        self.action_spaces = {a: spaces.Discrete(self.layout.max_actions) for a in self.possible_agents}
+        self._masks = {
+            a: (np.arange(self.layout.max_actions) < n).astype(np.int8)
+            for a, n in zip(self.possible_agents, self.layout.n_actions, strict=True)
+        }
+        self.agents: list[str] = []
+        self._base_seed = int(seed)
+        self._resets = 0
+        self.episode_seed: int | None = None
+        self._sim: Simulation | None = None
+        self._machines: dict[str, PhaseMachine] = {}
+        self._state: TrafficState | None = None
+        self._reading: StepReading | None = None
+        self._metrics: EpisodeMetrics | None = None
+
+    # -- PettingZoo API ----------------------------------------------------------------------
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Space:
+        return self.action_spaces[agent]
+
+    def reset(
+        self, seed: int | None = None, options: dict | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        """Start a new episode; returns (observations, infos)."""
+        del options
+        self._close_sim()
+        self.episode_seed = int(seed) if seed is not None else self._base_seed + self._resets
+        self._resets += 1
+        config = SimConfig(
+            net_file=self.scenario.net_file,
+            route_files=self.scenario.route_files,
+            seed=self.episode_seed,
+            lanes=self.layout.lanes,
+            time_to_teleport=self.options.time_to_teleport,
+            extra_args=self.options.sumo_args,
+        )
+        self._sim = Simulation(config).start()
+        self._machines = {
+            a: PhaseMachine(self.phases[a], self.network.junctions[a].n_links) for a in self.possible_agents
+        }
+        for agent, machine in self._machines.items():
+            self._sim.set_signal_state(agent, machine.reset(0))
+        self._begin = self._sim.time()
+        self._metrics = EpisodeMetrics(n_lanes=len(self.layout.lanes))
+        self._reading = self._sim.read()
+        self.agents = list(self.possible_agents)
+        self._state = self._snapshot()
+        observations = self._observations(self._state)
+        return observations, self._infos()
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        """Apply one action per agent, simulate until the next decision step.
+
+        Returns (observations, rewards, terminations, truncations, infos), dense over agents.
+        """
+        if self._sim is None or not self.agents:
+            raise RuntimeError("step() called without an active episode: call reset() first")
+        chosen = self._validate(actions)
+        machines = [self._machines[a] for a in self.agents]
+        yellows = [m.yellow(a) for m, a in zip(machines, chosen, strict=True)]
+        in_yellow = [y is not None for y in yellows]
+        if any(in_yellow) and self.options.yellow > 0:
+            for agent, state in zip(self.agents, yellows, strict=True):
+                if state is not None:
+                    self._sim.set_signal_state(agent, state)
+            self._advance(self.options.yellow, in_yellow)
+        for agent, machine, action, switching in zip(self.agents, machines, chosen, in_yellow, strict=True):
+            green = machine.switch(action)
+            if switching:
+                self._sim.set_signal_state(agent, green)
+        self._advance(self.options.delta, [False] * len(machines))
+
+        previous, self._state = self._state, self._snapshot()
+        observations = self._observations(self._state)
+        reward_values = self._reward(previous, self._state)
+        rewards = {a: float(r) for a, r in zip(self.agents, reward_values, strict=True)}
+        done = self._sim.time() - self._begin >= self.options.horizon
+        terminations = {a: False for a in self.agents}
+        truncations = {a: done for a in self.agents}
+        infos = self._infos()
+        if done:
+            summary = self._metrics.summary(self._sim.trip_statistics()["time_loss"])
+            for info in infos.values():
+                info["episode"] = dict(summary)
+            self._close_sim()
+            self.agents = []
+        return observations, rewards, terminations, truncations, infos
+
+    def close(self) -> None:
+        self._close_sim()
+        self.agents = []
+
+    def state(self) -> np.ndarray:
+        """Global state for centralised critics: halting vehicles on every watched lane,
+        shape (n_lanes,), float32, lanes in ``layout.lanes`` order."""
+        if self._reading is None:
+            raise RuntimeError("state() called before reset()")
+        return self._reading.halting.astype(np.float32)
+
+    @property
+    def metrics(self) -> dict[str, float]:
+        """Metrics of the episode so far (time loss over vehicles arrived so far)."""
+        if self._metrics is None:
+            raise RuntimeError("metrics read before reset()")
+        time_loss = self._sim.trip_statistics()["time_loss"] if self._sim is not None else float("nan")
+        return self._metrics.summary(time_loss)
+
+    @property
+    def simulation(self) -> Simulation:
+        """The live simulation (for controllers that run SUMO's own programs, and for tests)."""
+        if self._sim is None:
+            raise RuntimeError("no live simulation: call reset() first")
+        return self._sim
+
+    # -- internals ---------------------------------------------------------------------------
+    def _validate(self, actions: dict[str, Any]) -> list[int]:
+        if not isinstance(actions, dict):
+            raise TypeError(f"actions must be a dict agent -> int, got {type(actions).__name__}")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"missing actions for agents {missing}; every agent acts every step")
+        extra = sorted(set(actions) - set(self.agents))
+        if extra:
+            raise ValueError(f"actions for unknown agents {extra}; agents are {self.agents}")
+        chosen = []
+        for agent in self.agents:
+            value = actions[agent]
+            if isinstance(value, np.ndarray) and value.shape == ():
+                value = value.item()
+            if not isinstance(value, numbers.Integral) or isinstance(value, bool):
+                raise ValueError(f"action for agent {agent!r} must be an int, got {value!r}")
+            if not (0 <= value < self.action_spaces[agent].n) or not self._masks[agent][value]:
+                valid = np.flatnonzero(self._masks[agent]).tolist()
+                raise ValueError(f"action {value} for agent {agent!r} is outside its action space {valid}")
+            chosen.append(int(value))
+        return chosen
+
+    def _advance(self, seconds: int, in_yellow: list[bool]) -> None:
+        end = self._begin + self.options.horizon
+        for _ in range(seconds):
+            if self._sim.time() >= end:
+                break
+            self._reading = self._sim.step()
+            self._metrics.add(self._reading)
+            for machine, yellow in zip(self._machines.values(), in_yellow, strict=True):
+                if not yellow:
+                    machine.tick(1.0)
+
+    def _snapshot(self) -> TrafficState:
+        machines = self._machines.values()
+        return TrafficState(
+            time=self._reading.time,
+            halting=self.layout.gather(self._reading.halting).astype(np.float32),
+            vehicles=self.layout.gather(self._reading.vehicles).astype(np.float32),
+            phase=np.fromiter((m.current for m in machines), dtype=np.int64, count=len(machines)),
+            time_in_phase=np.fromiter(
+                (m.time_in_phase for m in machines), dtype=np.float32, count=len(machines)
+            ),
+        )
+
+    def _observations(self, state: TrafficState) -> dict[str, np.ndarray]:
+        batch = self._observe(state)
+        return {a: batch[i] for i, a in enumerate(self.possible_agents) if a in self.agents}
+
+    def _infos(self) -> dict[str, dict]:
+        time = self._reading.time if self._reading is not None else 0.0
+        return {
+            a: {"action_mask": self._masks[a].copy(), "phase": self._machines[a].current, "time": time}
+            for a in self.agents
+        }
+
+    def _close_sim(self) -> None:
+        if self._sim is not None:
+            self._sim.close()
+            self._sim = None
+
+    def __del__(self) -> None:
+        with contextlib.suppress(Exception):  # never raise from a finaliser
+            self._close_sim()
+
+
+def parallel_env(
+    net: str | os.PathLike = "single", demand: str | None = "P1", seed: int = 0, **options: Any
+) -> TrafficSignalEnv:
+    """Create the environment: ``marl_tsc.parallel_env(net="single", demand="P1", seed=0)``.
+
+    See :class:`TrafficSignalEnv` for the arguments and options.
+    """
+    return TrafficSignalEnv(net=net, demand=demand, seed=seed, **options)

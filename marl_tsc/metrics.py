@@ -1,0 +1,67 @@
+"""Episode metrics, computed once, here, from the per-second simulator reads.
+
+Definitions (per episode; "incoming lanes" are the incoming lanes of all controlled junctions):
+
+| metric          | definition                                                          | unit          |
+|-----------------|---------------------------------------------------------------------|---------------|
+| ``avg_queue``   | mean over simulated seconds of halting vehicles per incoming lane   | vehicles/lane |
+| ``avg_wait``    | halting vehicle-seconds on incoming lanes / vehicles that entered   | s per vehicle |
+| ``time_loss``   | mean SUMO time loss of the vehicles that arrived (tripinfo)         | s per vehicle |
+| ``throughput``  | vehicles that reached their destination                             | vehicles      |
+| ``departed``    | vehicles that entered the network                                   | vehicles      |
+| ``final_queue`` | halting vehicles on incoming lanes at the last second (gridlock)    | vehicles      |
+| ``teleports``   | vehicles SUMO teleported (none when teleports are off, the default) | vehicles      |
+| ``collisions``  | vehicles in collisions                                              | vehicles      |
+| ``seconds``     | simulated seconds                                                   | s             |
+
+Halting means speed <= 0.1 m/s (SUMO's halting threshold), the paper's queue definition.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from marl_tsc.sim import StepReading
+
+
+@dataclass
+class EpisodeMetrics:
+    """Accumulates one episode's totals; :meth:`summary` turns them into the metrics above.
+
+    Args:
+        n_lanes: number of incoming lanes the queue is averaged over.
+    """
+
+    n_lanes: int
+    seconds: int = 0
+    halting_vehicle_seconds: float = 0.0
+    departed: int = 0
+    arrived: int = 0
+    teleports: int = 0
+    collisions: int = 0
+    final_queue: float = 0.0
+
+    def add(self, reading: StepReading) -> None:
+        """Count one simulated second."""
+        queue = float(reading.halting.sum())
+        self.seconds += 1
+        self.halting_vehicle_seconds += queue
+        self.departed += reading.departed
+        self.arrived += reading.arrived
+        self.teleports += reading.teleports
+        self.collisions += reading.collisions
+        self.final_queue = queue
+
+    def summary(self, time_loss: float) -> dict[str, float]:
+        """The metrics table above; ``time_loss`` comes from SUMO's trip statistics."""
+        return {
+            "avg_queue": self.halting_vehicle_seconds / max(1, self.seconds * self.n_lanes),
+            "avg_wait": self.halting_vehicle_seconds / max(1, self.departed),
+            "time_loss": float(time_loss),
+            "throughput": float(self.arrived),
+            "departed": float(self.departed),
+            "final_queue": self.final_queue,
+            "teleports": float(self.teleports),
+            "collisions": float(self.collisions),
+            "seconds": float(self.seconds),
+        }

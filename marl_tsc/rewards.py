@@ -1,0 +1,61 @@
+"""Reward functions: (previous state, state) -> one reward per agent, shape (n_agents,).
+
+Looked up by name in :data:`REWARDS`; register a new one with :func:`register_reward`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from marl_tsc.state import TrafficState
+
+REWARDS: dict[str, Callable[[TrafficState, TrafficState], np.ndarray]] = {}
+
+
+def register_reward(
+    name: str,
+) -> Callable[[Callable[[TrafficState, TrafficState], np.ndarray]], Callable]:
+    """Decorator: make a reward function available as ``reward=name``."""
+
+    def add(fn: Callable[[TrafficState, TrafficState], np.ndarray]) -> Callable:
+        REWARDS[name] = fn
+        return fn
+
+    return add
+
+
+@register_reward("queue_diff")
+def queue_difference(previous: TrafficState, state: TrafficState) -> np.ndarray:
+    """Decrease of the total queue: the paper's reward, equation (2).
+
+    ## Reward
+    ``R_t = L_t - L_{t+1}``, where ``L`` is the number of halting vehicles (speed <= 0.1 m/s)
+    summed over the agent's incoming lanes (equation (1)), read at decision step t and at the
+    next decision step. Units: vehicles. Positive when the queue shrank.
+
+    The discounted sum telescopes: the return depends on the action only through a discounted
+    sum of future queues scaled by (1 - gamma), which makes greedy choices rest on small
+    differences when gamma is close to 1 (0.999 in the paper).
+
+    Returns:
+        float32 array of shape (n_agents,).
+    """
+    return (previous.total_halting - state.total_halting).astype(np.float32)
+
+
+@register_reward("neg_queue")
+def negative_queue(previous: TrafficState, state: TrafficState) -> np.ndarray:
+    """Minus the total queue after the action.
+
+    ## Reward
+    ``R_t = -L_{t+1}``: minus the halting vehicles on the agent's incoming lanes at the next
+    decision step. Units: vehicles. Not telescoping, so the action's effect is not divided by
+    (1 - gamma). Not the paper's reward; offered for comparison.
+
+    Returns:
+        float32 array of shape (n_agents,).
+    """
+    del previous
+    return (-state.total_halting).astype(np.float32)

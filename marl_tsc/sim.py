@@ -1,0 +1,274 @@
+"""The simulator layer: the only module of marl_tsc that imports libsumo.
+
+One :class:`Simulation` wraps one libsumo simulation. libsumo holds a single simulation per process
+and silently replaces a running one when started again, so :meth:`Simulation.start` refuses to start
+while any simulation is live in this process (:class:`SimulationAlreadyRunning`). Parallel
+simulations are separate processes, never threads.
+
+Per-step reads go through subscriptions and come back as numpy arrays in a fixed lane order.
+Nothing happens at import time: libsumo is imported, and SUMO_HOME resolved, on the first start.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+
+# libsumo variable ids (libsumo.constants); fixed by the TraCI protocol.
+LAST_STEP_VEHICLE_NUMBER = 0x10
+LAST_STEP_VEHICLE_HALTING_NUMBER = 0x14
+VAR_DEPARTED_VEHICLES_NUMBER = 0x73
+VAR_TELEPORT_STARTING_VEHICLES_NUMBER = 0x75
+VAR_ARRIVED_VEHICLES_NUMBER = 0x79
+VAR_COLLIDING_VEHICLES_NUMBER = 0x80
+VAR_LOADED_VEHICLES_NUMBER = 0x71
+
+SIMULATION_VARIABLES = (
+    VAR_LOADED_VEHICLES_NUMBER,
+    VAR_DEPARTED_VEHICLES_NUMBER,
+    VAR_ARRIVED_VEHICLES_NUMBER,
+    VAR_TELEPORT_STARTING_VEHICLES_NUMBER,
+    VAR_COLLIDING_VEHICLES_NUMBER,
+)
+
+
+class SimulationError(RuntimeError):
+    """SUMO refused to start or failed while running; the message says why."""
+
+
+class SimulationAlreadyRunning(SimulationError):
+    """A libsumo simulation is already live in this process."""
+
+
+def sumo_home() -> Path:
+    """SUMO_HOME from the environment, else the folder of the installed ``eclipse-sumo`` wheel.
+
+    Sets ``os.environ["SUMO_HOME"]`` when it was unset, as SUMO's tools expect it.
+    """
+    if not os.environ.get("SUMO_HOME"):
+        try:
+            import sumo  # the eclipse-sumo wheel
+        except ImportError as err:
+            raise SimulationError("SUMO not found: set SUMO_HOME or install the eclipse-sumo wheel") from err
+        os.environ["SUMO_HOME"] = str(sumo.SUMO_HOME)
+    return Path(os.environ["SUMO_HOME"])
+
+
+def _libsumo() -> ModuleType:
+    sumo_home()
+    import libsumo
+
+    return libsumo
+
+
+_live: Simulation | None = None
+
+
+@dataclass(frozen=True)
+class StepReading:
+    """What one simulation second produced.
+
+    Attributes:
+        time: simulation time after the step, in seconds.
+        halting: vehicles with speed <= 0.1 m/s on each watched lane, shape (n_lanes,), int.
+        vehicles: vehicles on each watched lane, shape (n_lanes,), int.
+        loaded: vehicles loaded (scheduled to depart) during the step.
+        departed: vehicles inserted into the network during the step.
+        arrived: vehicles that reached their destination during the step.
+        teleports: vehicles that started a teleport during the step.
+        collisions: vehicles involved in a collision during the step.
+    """
+
+    time: float
+    halting: np.ndarray
+    vehicles: np.ndarray
+    loaded: int
+    departed: int
+    arrived: int
+    teleports: int
+    collisions: int
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """How to start SUMO.
+
+    Attributes:
+        net_file: the ``.net.xml``.
+        route_files: ``.rou.xml`` files.
+        seed: SUMO's ``--seed``: fixes every random draw of the simulation, arrivals included.
+        lanes: lane ids read every step, in the order of :class:`StepReading` arrays.
+        begin: simulation start time in seconds.
+        time_to_teleport: seconds a vehicle may stand before SUMO teleports it; -1 never.
+        additional_files: ``.add.xml`` files (detectors, signal programs).
+        extra_args: further SUMO command-line arguments, passed unchanged.
+    """
+
+    net_file: Path
+    route_files: tuple[Path, ...]
+    seed: int
+    lanes: tuple[str, ...]
+    begin: float = 0.0
+    time_to_teleport: float = -1
+    additional_files: tuple[Path, ...] = ()
+    extra_args: tuple[str, ...] = field(default=())
+
+    def command(self) -> list[str]:
+        cmd = [
+            "sumo",
+            "--net-file", str(self.net_file),
+            "--route-files", ",".join(str(p) for p in self.route_files),
+            "--seed", str(int(self.seed)),
+            "--begin", f"{self.begin:g}",
+            "--step-length", "1",
+            "--time-to-teleport", f"{self.time_to_teleport:g}",
+            "--device.tripinfo.probability", "1",
+            "--no-step-log", "true",
+            "--no-warnings", "true",
+            "--duration-log.disable", "true",
+        ]  # fmt: skip
+        if self.additional_files:
+            cmd += ["--additional-files", ",".join(str(p) for p in self.additional_files)]
+        return cmd + list(self.extra_args)
+
+
+class Simulation:
+    """One live libsumo simulation; use as a context manager so it is always closed.
+
+    Args:
+        config: files, seed and the lanes to read every step.
+    """
+
+    def __init__(self, config: SimConfig) -> None:
+        self.config = config
+        self._sumo: ModuleType | None = None
+
+    # -- lifecycle ---------------------------------------------------------------------------
+    def start(self) -> Simulation:
+        global _live
+        libsumo = _libsumo()
+        if _live is not None or libsumo.simulation.isLoaded():
+            raise SimulationAlreadyRunning(
+                "a libsumo simulation is already running in this process; close it first "
+                "(libsumo holds one simulation per process: use separate processes for parallel runs)"
+            )
+        for path in (self.config.net_file, *self.config.route_files, *self.config.additional_files):
+            if not Path(path).is_file():
+                raise FileNotFoundError(f"SUMO input file not found: {path}")
+        try:
+            libsumo.start(self.config.command())
+        except libsumo.TraCIException as err:
+            raise SimulationError(
+                f"SUMO could not start with {' '.join(self.config.command())}: {err}"
+            ) from err
+        _live = self
+        self._sumo = libsumo
+        try:
+            for lane in self.config.lanes:
+                libsumo.lane.subscribe(lane, (LAST_STEP_VEHICLE_HALTING_NUMBER, LAST_STEP_VEHICLE_NUMBER))
+            libsumo.simulation.subscribe(SIMULATION_VARIABLES)
+        except libsumo.TraCIException as err:
+            self.close()
+            raise SimulationError(f"could not subscribe to the network's lanes: {err}") from err
+        return self
+
+    def close(self) -> None:
+        """Close the simulation (idempotent)."""
+        global _live
+        if self._sumo is not None:
+            try:
+                self._sumo.close()
+            finally:
+                self._sumo = None
+                if _live is self:
+                    _live = None
+
+    def __enter__(self) -> Simulation:
+        return self.start() if self._sumo is None else self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def running(self) -> bool:
+        return self._sumo is not None
+
+    def _api(self) -> ModuleType:
+        if self._sumo is None:
+            raise SimulationError("the simulation is not running: call start() first")
+        return self._sumo
+
+    # -- stepping and reading ----------------------------------------------------------------
+    def step(self) -> StepReading:
+        """Advance one second and read the subscribed values."""
+        sumo = self._api()
+        try:
+            sumo.simulationStep()
+        except sumo.TraCIException as err:
+            raise SimulationError(f"SUMO failed during a step: {err}") from err
+        return self.read()
+
+    def read(self) -> StepReading:
+        """The subscribed values of the last step (lanes in ``config.lanes`` order)."""
+        sumo = self._api()
+        lane_results = sumo.lane.getAllSubscriptionResults()
+        sim = sumo.simulation.getSubscriptionResults()
+        lanes = self.config.lanes
+        halting = np.fromiter(
+            (lane_results[lane][LAST_STEP_VEHICLE_HALTING_NUMBER] for lane in lanes),
+            dtype=np.int64,
+            count=len(lanes),
+        )
+        vehicles = np.fromiter(
+            (lane_results[lane][LAST_STEP_VEHICLE_NUMBER] for lane in lanes),
+            dtype=np.int64,
+            count=len(lanes),
+        )
+        return StepReading(
+            time=float(sumo.simulation.getTime()),
+            halting=halting,
+            vehicles=vehicles,
+            loaded=int(sim.get(VAR_LOADED_VEHICLES_NUMBER, 0)),
+            departed=int(sim.get(VAR_DEPARTED_VEHICLES_NUMBER, 0)),
+            arrived=int(sim.get(VAR_ARRIVED_VEHICLES_NUMBER, 0)),
+            teleports=int(sim.get(VAR_TELEPORT_STARTING_VEHICLES_NUMBER, 0)),
+            collisions=int(sim.get(VAR_COLLIDING_VEHICLES_NUMBER, 0)),
+        )
+
+    def time(self) -> float:
+        """Current simulation time in seconds."""
+        return float(self._api().simulation.getTime())
+
+    def set_signal_state(self, tls_id: str, state: str) -> None:
+        """Show ``state`` (one character per controlled link, e.g. ``"GGrr"``) at ``tls_id``."""
+        sumo = self._api()
+        try:
+            sumo.trafficlight.setRedYellowGreenState(tls_id, state)
+        except sumo.TraCIException as err:
+            raise SimulationError(f"could not set signal {tls_id!r} to {state!r}: {err}") from err
+
+    def signal_state(self, tls_id: str) -> str:
+        """The signal state SUMO shows now at ``tls_id``."""
+        return str(self._api().trafficlight.getRedYellowGreenState(tls_id))
+
+    def trip_statistics(self) -> dict[str, float]:
+        """SUMO's running trip averages over arrived vehicles: ``time_loss`` (s), ``duration`` (s),
+        ``depart_delay`` (s) and ``count`` (vehicles)."""
+        sumo = self._api()
+        keys = {
+            "time_loss": "device.tripinfo.timeLoss",
+            "duration": "device.tripinfo.duration",
+            "depart_delay": "device.tripinfo.departDelay",
+            "count": "device.tripinfo.count",
+        }
+        return {name: float(sumo.simulation.getParameter("", key)) for name, key in keys.items()}
+
+    @property
+    def api(self) -> ModuleType:
+        """The libsumo module of the live simulation, for controllers that need more than the
+        reads above (SUMO's own signal programs, direct queries in tests)."""
+        return self._api()

@@ -1,0 +1,83 @@
+"""Per-decision snapshots of the traffic, batched over agents.
+
+:class:`AgentLayout` says which watched lanes belong to which agent (padded to the largest
+junction); :class:`TrafficState` is what observations and rewards are computed from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from marl_tsc.topology import Network
+
+
+@dataclass(frozen=True, eq=False)
+class AgentLayout:
+    """Agents and their incoming lanes, as index arrays into the simulation's watched lanes.
+
+    Attributes:
+        agents: agent ids (traffic light ids), in the env's order.
+        lanes: the watched lanes (every agent's incoming lanes), the order of simulator reads.
+        lane_index: shape (n_agents, max_lanes); ``lanes[lane_index[a, k]]`` is agent a's k-th
+            incoming lane (padding entries point at lane 0 and are masked out).
+        lane_mask: shape (n_agents, max_lanes), bool; True where the entry is a real lane.
+        n_actions: shape (n_agents,); number of selectable phases per agent.
+    """
+
+    agents: tuple[str, ...]
+    lanes: tuple[str, ...]
+    lane_index: np.ndarray
+    lane_mask: np.ndarray
+    n_actions: np.ndarray
+
+    @classmethod
+    def build(cls, network: Network, agents: tuple[str, ...], n_actions: list[int]) -> AgentLayout:
+        lanes = network.incoming_lanes
+        position = {lane: i for i, lane in enumerate(lanes)}
+        per_agent = [network.junctions[a].incoming_lanes for a in agents]
+        width = max(len(x) for x in per_agent)
+        index = np.zeros((len(agents), width), dtype=np.int64)
+        mask = np.zeros((len(agents), width), dtype=bool)
+        for row, agent_lanes in enumerate(per_agent):
+            index[row, : len(agent_lanes)] = [position[lane] for lane in agent_lanes]
+            mask[row, : len(agent_lanes)] = True
+        return cls(agents, lanes, index, mask, np.asarray(n_actions, dtype=np.int64))
+
+    @property
+    def max_lanes(self) -> int:
+        return int(self.lane_index.shape[1])
+
+    @property
+    def max_actions(self) -> int:
+        return int(self.n_actions.max())
+
+    def gather(self, per_lane: np.ndarray) -> np.ndarray:
+        """Per-lane values (n_lanes,) -> per-agent padded rows (n_agents, max_lanes), zeros in padding."""
+        return np.where(self.lane_mask, per_lane[self.lane_index], 0)
+
+
+@dataclass(frozen=True, eq=False)
+class TrafficState:
+    """The traffic at one decision step.
+
+    Attributes:
+        time: simulation time in seconds.
+        halting: shape (n_agents, max_lanes), float32; halting vehicles (speed <= 0.1 m/s) per
+            incoming lane, zero in padding.
+        vehicles: shape (n_agents, max_lanes), float32; vehicles per incoming lane.
+        phase: shape (n_agents,), int; index of the current green phase.
+        time_in_phase: shape (n_agents,), float32; seconds since the current green began.
+    """
+
+    time: float
+    halting: np.ndarray
+    vehicles: np.ndarray
+    phase: np.ndarray
+    time_in_phase: np.ndarray
+
+    @property
+    def total_halting(self) -> np.ndarray:
+        """L per agent: total halting vehicles on its incoming lanes, shape (n_agents,)."""
+        return self.halting.sum(axis=1)

@@ -1,0 +1,276 @@
+"""Read a SUMO ``.net.xml`` into frozen dataclasses: signalised junctions, their incoming lanes in a
+fixed order, their controlled links (movements) and which links conflict.
+
+Pure Python (xml.etree); no simulator. Input is validated here, before SUMO ever sees it: libsumo
+kills the whole Python process with a segmentation fault on some malformed network files.
+
+Incoming lane order (the order of every per-lane observation): a junction's incoming edges
+clockwise by the bearing of their upstream end, starting from north (N, E, S, W for the paper
+intersection), and within an edge by lane index (0 = rightmost).
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+THROUGH, LEFT, RIGHT, UTURN = "through", "left", "right", "uturn"
+_TURN_OF_DIR = {"s": THROUGH, "l": LEFT, "L": LEFT, "r": RIGHT, "R": RIGHT, "t": UTURN}
+
+
+class NetworkFileError(ValueError):
+    """A network file is missing, malformed, or not usable; the message names the file."""
+
+
+@dataclass(frozen=True)
+class Link:
+    """One controlled connection of a traffic light (one character of its signal state).
+
+    Attributes:
+        index: position in the signal state string (SUMO ``linkIndex``).
+        from_lane: incoming lane id.
+        to_lane: outgoing lane id.
+        from_edge: incoming edge id.
+        to_edge: outgoing edge id.
+        turn: ``"through"``, ``"left"``, ``"right"`` or ``"uturn"``.
+        approach: compass label of the incoming edge (``"N"``, ``"E"``, ``"S"``, ``"W"``), from the
+            bearing of its upstream end seen from the junction.
+    """
+
+    index: int
+    from_lane: str
+    to_lane: str
+    from_edge: str
+    to_edge: str
+    turn: str
+    approach: str
+
+
+@dataclass(frozen=True)
+class SignalJunction:
+    """A traffic light and what it controls.
+
+    Attributes:
+        id: traffic light id (SUMO ``tlLogic`` id).
+        links: controlled links, ordered by ``index``; ``len(links)`` is the signal state length.
+        incoming_lanes: lanes feeding the controlled links, in the documented order.
+        outgoing_lanes: lanes the controlled links lead to, sorted.
+        foes: ``foes[i]`` holds the indices of the links that conflict with link ``i`` (from the
+            junction's right-of-way requests written by netconvert).
+        program_states: the signal states of the network's own program for this light, in order.
+    """
+
+    id: str
+    links: tuple[Link, ...]
+    incoming_lanes: tuple[str, ...]
+    outgoing_lanes: tuple[str, ...]
+    foes: tuple[frozenset[int], ...]
+    program_states: tuple[str, ...]
+
+    @property
+    def n_links(self) -> int:
+        return len(self.links)
+
+
+@dataclass(frozen=True)
+class Lane:
+    """A lane: ``edge`` id, ``index`` (0 = rightmost), ``length`` (m) and ``speed`` limit (m/s)."""
+
+    id: str
+    edge: str
+    index: int
+    length: float
+    speed: float
+
+
+@dataclass(frozen=True)
+class Network:
+    """The parts of a SUMO network that signal control needs.
+
+    Attributes:
+        path: the ``.net.xml`` it was read from.
+        junctions: signalised junctions by traffic light id, sorted by id.
+        lanes: every non-internal lane by id.
+        edges: every non-internal edge id -> (from node, to node).
+    """
+
+    path: Path
+    junctions: dict[str, SignalJunction]
+    lanes: dict[str, Lane]
+    edges: dict[str, tuple[str, str]]
+
+    @cached_property
+    def incoming_lanes(self) -> tuple[str, ...]:
+        """Every junction's incoming lanes, junction by junction, without repeats."""
+        seen: dict[str, None] = {}
+        for junction in self.junctions.values():
+            for lane in junction.incoming_lanes:
+                seen.setdefault(lane, None)
+        return tuple(seen)
+
+
+def _compass(dx: float, dy: float) -> tuple[str, float]:
+    bearing = math.degrees(math.atan2(dx, dy)) % 360.0  # clockwise from north
+    return "NESW"[int(((bearing + 45.0) % 360.0) // 90.0)], bearing
+
+
+def _parse(path: Path) -> ET.Element:
+    path = Path(path)
+    if not path.is_file():
+        raise NetworkFileError(f"network file not found: {path}")
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as err:
+        raise NetworkFileError(f"{path} is not well-formed XML ({err}); expected a SUMO .net.xml") from err
+    if root.tag != "net":
+        raise NetworkFileError(f"{path} has root element <{root.tag}>; expected a SUMO <net> file")
+    return root
+
+
+def read_network(path: Path | str) -> Network:
+    """Parse and check a SUMO network; raise :class:`NetworkFileError` naming what is wrong.
+
+    A network without traffic lights is an error: there is nothing to control.
+    """
+    path = Path(path)
+    root = _parse(path)
+    nodes: dict[str, tuple[float, float]] = {}
+    requests: dict[str, tuple[list[str], dict[int, str]]] = {}
+    for junction in root.iter("junction"):
+        try:
+            nodes[junction.get("id", "")] = (float(junction.get("x", "nan")), float(junction.get("y", "nan")))
+        except ValueError as err:
+            raise NetworkFileError(f"{path}: junction {junction.get('id')!r} has a bad position") from err
+        int_lanes = (junction.get("intLanes") or "").split()
+        foes = {int(r.get("index", -1)): r.get("foes", "") for r in junction.iter("request")}
+        requests[junction.get("id", "")] = (int_lanes, foes)
+
+    lanes: dict[str, Lane] = {}
+    edges: dict[str, tuple[str, str]] = {}
+    for edge in root.iter("edge"):
+        if edge.get("function") == "internal":
+            continue
+        edge_id = edge.get("id", "")
+        edges[edge_id] = (edge.get("from", ""), edge.get("to", ""))
+        for lane in edge.iter("lane"):
+            try:
+                lanes[lane.get("id", "")] = Lane(
+                    id=lane.get("id", ""),
+                    edge=edge_id,
+                    index=int(lane.get("index", "-1")),
+                    length=float(lane.get("length", "nan")),
+                    speed=float(lane.get("speed", "nan")),
+                )
+            except ValueError as err:
+                raise NetworkFileError(f"{path}: lane {lane.get('id')!r} has a bad attribute") from err
+
+    programs: dict[str, tuple[str, ...]] = {}
+    for logic in root.iter("tlLogic"):
+        programs.setdefault(logic.get("id", ""), tuple(p.get("state", "") for p in logic.iter("phase")))
+    if not programs:
+        raise NetworkFileError(f"{path} has no traffic lights (<tlLogic>); nothing to control")
+
+    # internal lane -> next internal lane, to follow split internal connections to a request index
+    via_next: dict[str, str] = {}
+    controlled: dict[str, list[ET.Element]] = {tls: [] for tls in programs}
+    for conn in root.iter("connection"):
+        source = conn.get("from", "")
+        if source.startswith(":") and conn.get("via"):
+            via_next[f"{source}_{conn.get('fromLane')}"] = conn.get("via", "")
+        tls = conn.get("tl")
+        if tls is not None:
+            if tls not in controlled:
+                raise NetworkFileError(
+                    f"{path}: a connection names traffic light {tls!r}, which has no program"
+                )
+            controlled[tls].append(conn)
+
+    junctions = {}
+    for tls in sorted(programs):
+        junctions[tls] = _signal_junction(
+            path, tls, controlled[tls], programs[tls], nodes, edges, requests, via_next
+        )
+    return Network(path=path, junctions=junctions, lanes=lanes, edges=edges)
+
+
+def _signal_junction(
+    path: Path,
+    tls: str,
+    conns: list[ET.Element],
+    program: tuple[str, ...],
+    nodes: dict[str, tuple[float, float]],
+    edges: dict[str, tuple[str, str]],
+    requests: dict[str, tuple[list[str], dict[int, str]]],
+    via_next: dict[str, str],
+) -> SignalJunction:
+    if not conns:
+        raise NetworkFileError(f"{path}: traffic light {tls!r} controls no connections")
+    links: dict[int, Link] = {}
+    request_slot: dict[int, tuple[str, int]] = {}  # link index -> (junction id, request index)
+    bearings: dict[str, float] = {}
+    for conn in conns:
+        from_edge, to_edge = conn.get("from", ""), conn.get("to", "")
+        if from_edge not in edges or to_edge not in edges:
+            raise NetworkFileError(
+                f"{path}: traffic light {tls!r} links unknown edge {from_edge!r} -> {to_edge!r}"
+            )
+        index = int(conn.get("linkIndex", "-1"))
+        if index < 0:
+            raise NetworkFileError(f"{path}: traffic light {tls!r} has a connection without linkIndex")
+        upstream, junction_id = edges[from_edge]
+        (ux, uy), (jx, jy) = nodes.get(upstream, (0.0, 0.0)), nodes.get(junction_id, (0.0, 0.0))
+        approach, bearings[from_edge] = _compass(ux - jx, uy - jy)
+        link = Link(
+            index=index,
+            from_lane=f"{from_edge}_{conn.get('fromLane')}",
+            to_lane=f"{to_edge}_{conn.get('toLane')}",
+            from_edge=from_edge,
+            to_edge=to_edge,
+            turn=_TURN_OF_DIR.get(conn.get("dir", "s"), THROUGH),
+            approach=approach,
+        )
+        links.setdefault(index, link)
+        via = conn.get("via")
+        int_lanes = requests.get(junction_id, ([], {}))[0]
+        while via is not None and via not in int_lanes:
+            via = via_next.get(via)
+        if via is not None:
+            request_slot[index] = (junction_id, int_lanes.index(via))
+
+    n_links = max(links) + 1
+    if sorted(links) != list(range(n_links)):
+        missing = sorted(set(range(n_links)) - set(links))
+        raise NetworkFileError(f"{path}: traffic light {tls!r} has no connection for link indices {missing}")
+    for state in program:
+        if len(state) != n_links:
+            raise NetworkFileError(
+                f"{path}: traffic light {tls!r} has a phase state of {len(state)} signals "
+                f"for {n_links} controlled links"
+            )
+
+    foes: list[set[int]] = [set() for _ in range(n_links)]
+    by_slot = {slot: index for index, slot in request_slot.items()}
+    for index, (junction_id, slot) in request_slot.items():
+        bits = requests[junction_id][1].get(slot, "")
+        for j, bit in enumerate(reversed(bits)):  # the last character is request 0
+            other = by_slot.get((junction_id, j))
+            if bit == "1" and other is not None:
+                foes[index].add(other)
+                foes[other].add(index)
+
+    ordered_edges = sorted(bearings, key=lambda e: (bearings[e], e))
+    lane_rank = {lane: (ordered_edges.index(lk.from_edge), int(lane.rsplit("_", 1)[1]))
+                 for lk in links.values() for lane in [lk.from_lane]}  # fmt: skip
+    incoming = tuple(sorted(lane_rank, key=lambda lane: lane_rank[lane]))
+    outgoing = tuple(sorted({lk.to_lane for lk in links.values()}))
+    return SignalJunction(
+        id=tls,
+        links=tuple(links[i] for i in range(n_links)),
+        incoming_lanes=incoming,
+        outgoing_lanes=outgoing,
+        foes=tuple(frozenset(f) for f in foes),
+        program_states=program,
+    )

@@ -1,0 +1,78 @@
+"""The simulator layer: subscriptions, the one-simulation-per-process guard, SUMO_HOME."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from marl_tsc.sim import SimConfig, Simulation, SimulationAlreadyRunning
+from tests.conftest import ROOT, SINGLE
+
+LANES = tuple(f"{a}-C_{i}" for a in "NESW" for i in range(3))
+
+
+def _config(seed=0):
+    return SimConfig(SINGLE / "single.net.xml", (SINGLE / "P1.rou.xml",), seed=seed, lanes=LANES)
+
+
+def test_subscription_reads_equal_direct_queries():
+    with Simulation(_config()) as sim:
+        for _ in range(300):
+            reading = sim.step()
+            api = sim.api
+            halting = [api.lane.getLastStepHaltingNumber(lane) for lane in LANES]
+            vehicles = [api.lane.getLastStepVehicleNumber(lane) for lane in LANES]
+            assert reading.halting.tolist() == halting
+            assert reading.vehicles.tolist() == vehicles
+            assert reading.departed == api.simulation.getDepartedNumber()
+        assert reading.time == 300.0
+        assert reading.vehicles.sum() > 0
+
+
+def test_second_simulation_in_a_process_is_refused(make_env):
+    first = Simulation(_config()).start()
+    try:
+        with pytest.raises(SimulationAlreadyRunning, match="one simulation per process"):
+            Simulation(_config(1)).start()
+        env = make_env()
+        with pytest.raises(SimulationAlreadyRunning):
+            env.reset()
+        first.step()  # the first simulation is untouched
+        assert first.time() == 1.0
+    finally:
+        first.close()
+    with Simulation(_config(1)) as again:
+        assert again.step().time == 1.0
+
+
+def test_close_is_idempotent_and_frees_the_process():
+    sim = Simulation(_config()).start()
+    sim.close()
+    sim.close()
+    assert not sim.running
+    with Simulation(_config()) as other:
+        assert other.running
+
+
+def test_sumo_home_comes_from_the_wheel_and_import_starts_nothing():
+    env = {k: v for k, v in os.environ.items() if k != "SUMO_HOME"}
+    code = (
+        "import sys, marl_tsc, marl_tsc.env\n"
+        "assert 'libsumo' not in sys.modules, 'libsumo imported at import time'\n"
+        "env = marl_tsc.parallel_env(horizon=20); env.reset(seed=0)\n"
+        "import os, sumo; assert os.environ['SUMO_HOME'] == sumo.SUMO_HOME\n"
+        "env.close(); print('ok')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().endswith("ok")
+
+
+def test_readings_are_numpy_arrays():
+    with Simulation(_config()) as sim:
+        reading = sim.step()
+        assert isinstance(reading.halting, np.ndarray) and reading.halting.shape == (12,)
