@@ -6,6 +6,7 @@ import contextlib
 import numbers
 import os
 from dataclasses import dataclass, fields
+from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
@@ -35,6 +36,10 @@ class EnvOptions:
         time_to_teleport: seconds a vehicle may stand before SUMO teleports it; -1 disables
             teleports (the default, so that gridlock stays visible in the metrics).
         sumo_args: extra SUMO command-line arguments.
+        sumo_program: when set, SUMO's own signal program of this id (loaded from the network or
+            ``additional_files``) runs every light and actions are ignored: how SUMO's fixed-time,
+            actuated and delay_based controllers run under the same loop. None: the env's phases.
+        additional_files: SUMO additional files (signal programs, detectors) to load.
     """
 
     delta: int = 10
@@ -44,6 +49,8 @@ class EnvOptions:
     reward: str = "queue_diff"
     time_to_teleport: float = -1
     sumo_args: tuple[str, ...] = ()
+    sumo_program: str | None = None
+    additional_files: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("delta", "yellow", "horizon"):
@@ -63,6 +70,16 @@ class EnvOptions:
             isinstance(a, str) for a in self.sumo_args
         ):
             raise TypeError(f"option 'sumo_args' must be a tuple of strings, got {self.sumo_args!r}")
+        if self.sumo_program is not None and not isinstance(self.sumo_program, str):
+            raise TypeError(
+                f"option 'sumo_program' must be a program id string or None, got {self.sumo_program!r}"
+            )
+        if not isinstance(self.additional_files, tuple) or not all(
+            isinstance(f, (str, os.PathLike)) for f in self.additional_files
+        ):
+            raise TypeError(
+                f"option 'additional_files' must be a tuple of paths, got {self.additional_files!r}"
+            )
         for name, registry in (("observation", OBSERVATIONS), ("reward", REWARDS)):
             value = getattr(self, name)
             if not isinstance(value, str) or value not in registry:
@@ -123,8 +140,8 @@ class TrafficSignalEnv(ParallelEnv):
     holds ``"episode"``: the metrics of :mod:`marl_tsc.metrics`, and the simulation is closed.
 
     ## Infos
-    Every step, per agent: ``action_mask``, ``phase`` (index of the current green), ``time``
-    (simulation seconds).
+    Every step, per agent: ``action_mask``, ``phase`` (index of the current green; -1 while a
+    SUMO program runs the lights), ``time`` (simulation seconds).
 
     ## Arguments
     - ``net``: ``"single"`` (the paper intersection) or a path to a ``.net.xml``.
@@ -133,7 +150,7 @@ class TrafficSignalEnv(ParallelEnv):
       ``reset()`` without a seed uses ``seed + number of earlier resets``.
     - ``route_files``: route files for a network given as a path.
     - options of :class:`EnvOptions`: ``delta``, ``yellow``, ``horizon``, ``observation``,
-      ``reward``, ``time_to_teleport``, ``sumo_args``.
+      ``reward``, ``time_to_teleport``, ``sumo_args``, ``sumo_program``, ``additional_files``.
 
     libsumo holds one simulation per process: at most one env per process can be between reset
     and the end of its episode (a second raises :class:`marl_tsc.sim.SimulationAlreadyRunning`).
@@ -154,8 +171,9 @@ class TrafficSignalEnv(ParallelEnv):
             raise TypeError(f"unknown env option(s) {unknown}; expected some of {list(OPTION_NAMES)}")
         if not isinstance(seed, numbers.Integral) or isinstance(seed, bool):
             raise TypeError(f"seed must be an int, got {seed!r}")
-        if "sumo_args" in options:
-            options["sumo_args"] = tuple(options["sumo_args"])
+        for name in ("sumo_args", "additional_files"):
+            if isinstance(options.get(name), list):
+                options[name] = tuple(options[name])
         self.options = EnvOptions(**options)
         self.scenario = scenarios.resolve(net, demand, route_files)
         self.network = read_network(self.scenario.net_file)
@@ -208,15 +226,19 @@ class TrafficSignalEnv(ParallelEnv):
             lanes=self.layout.lanes,
             time_to_teleport=self.options.time_to_teleport,
             extra_args=self.options.sumo_args,
+            additional_files=tuple(Path(f) for f in self.options.additional_files),
         )
         self._sim = Simulation(config).start()
         self._machines = {
             a: PhaseMachine(self.phases[a], self.network.junctions[a].n_links) for a in self.possible_agents
         }
         for agent, machine in self._machines.items():
-            self._sim.set_signal_state(agent, machine.reset(0))
+            if self.options.sumo_program is None:
+                self._sim.set_signal_state(agent, machine.reset(0))
+            else:
+                self._sim.set_program(agent, self.options.sumo_program)
         self._begin = self._sim.time()
-        self._metrics = EpisodeMetrics(n_lanes=len(self.layout.lanes))
+        self._metrics = EpisodeMetrics(n_lanes=self.layout.n_incoming)
         self._reading = self._sim.read()
         self.agents = list(self.possible_agents)
         self._state = self._snapshot()
@@ -231,6 +253,9 @@ class TrafficSignalEnv(ParallelEnv):
         if self._sim is None or not self.agents:
             raise RuntimeError("step() called without an active episode: call reset() first")
         chosen = self._validate(actions)
+        if self.options.sumo_program is not None:
+            self._advance(self.options.delta, [False] * len(self.agents))
+            return self._finish_step()
         machines = [self._machines[a] for a in self.agents]
         yellows = [m.yellow(a) for m, a in zip(machines, chosen, strict=True)]
         in_yellow = [y is not None for y in yellows]
@@ -244,7 +269,9 @@ class TrafficSignalEnv(ParallelEnv):
             if switching:
                 self._sim.set_signal_state(agent, green)
         self._advance(self.options.delta, [False] * len(machines))
+        return self._finish_step()
 
+    def _finish_step(self) -> tuple[dict, dict, dict, dict, dict]:
         previous, self._state = self._state, self._snapshot()
         observations = self._observations(self._state)
         reward_values = self._reward(previous, self._state)
@@ -266,8 +293,8 @@ class TrafficSignalEnv(ParallelEnv):
         self.agents = []
 
     def state(self) -> np.ndarray:
-        """Global state for centralised critics: halting vehicles on every watched lane,
-        shape (n_lanes,), float32, lanes in ``layout.lanes`` order."""
+        """Global state for centralised critics: halting vehicles on every watched lane (all
+        incoming lanes, then outgoing lanes), shape (len(layout.lanes),), float32."""
         if self._reading is None:
             raise RuntimeError("state() called before reset()")
         return self._reading.halting.astype(np.float32)
@@ -279,6 +306,14 @@ class TrafficSignalEnv(ParallelEnv):
             raise RuntimeError("metrics read before reset()")
         time_loss = self._sim.trip_statistics()["time_loss"] if self._sim is not None else float("nan")
         return self._metrics.summary(time_loss)
+
+    @property
+    def reading(self) -> StepReading:
+        """The simulator's last per-second read: halting and vehicles on every watched lane, in
+        ``layout.lanes`` order (incoming lanes first, then outgoing lanes)."""
+        if self._reading is None:
+            raise RuntimeError("no reading before reset()")
+        return self._reading
 
     @property
     def simulation(self) -> Simulation:
@@ -340,9 +375,14 @@ class TrafficSignalEnv(ParallelEnv):
     def _infos(self) -> dict[str, dict]:
         time = self._reading.time if self._reading is not None else 0.0
         return {
-            a: {"action_mask": self._masks[a].copy(), "phase": self._machines[a].current, "time": time}
-            for a in self.agents
+            a: {"action_mask": self._masks[a].copy(), "phase": phase, "time": time}
+            for a, phase in zip(self.agents, self._phases_shown(), strict=True)
         }
+
+    def _phases_shown(self) -> list[int]:
+        if self.options.sumo_program is not None:
+            return [-1] * len(self.agents)
+        return [self._machines[a].current for a in self.agents]
 
     def _close_sim(self) -> None:
         if self._sim is not None:

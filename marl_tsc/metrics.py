@@ -29,7 +29,8 @@ class EpisodeMetrics:
     """Accumulates one episode's totals; :meth:`summary` turns them into the metrics above.
 
     Args:
-        n_lanes: number of incoming lanes the queue is averaged over.
+        n_lanes: number of incoming lanes the queue is averaged over; they are the first
+            ``n_lanes`` entries of every reading.
     """
 
     n_lanes: int
@@ -43,7 +44,7 @@ class EpisodeMetrics:
 
     def add(self, reading: StepReading) -> None:
         """Count one simulated second."""
-        queue = float(reading.halting.sum())
+        queue = float(reading.halting[: self.n_lanes].sum())
         self.seconds += 1
         self.halting_vehicle_seconds += queue
         self.departed += reading.departed

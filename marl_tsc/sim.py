@@ -251,6 +251,15 @@ class Simulation:
         except sumo.TraCIException as err:
             raise SimulationError(f"could not set signal {tls_id!r} to {state!r}: {err}") from err
 
+    def set_program(self, tls_id: str, program_id: str) -> None:
+        """Hand ``tls_id`` to SUMO's own signal program ``program_id`` (from the network or an
+        additional file)."""
+        sumo = self._api()
+        try:
+            sumo.trafficlight.setProgram(tls_id, program_id)
+        except sumo.TraCIException as err:
+            raise SimulationError(f"traffic light {tls_id!r} has no program {program_id!r}: {err}") from err
+
     def signal_state(self, tls_id: str) -> str:
         """The signal state SUMO shows now at ``tls_id``."""
         return str(self._api().trafficlight.getRedYellowGreenState(tls_id))

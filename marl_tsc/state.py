@@ -19,7 +19,8 @@ class AgentLayout:
 
     Attributes:
         agents: agent ids (traffic light ids), in the env's order.
-        lanes: the watched lanes (every agent's incoming lanes), the order of simulator reads.
+        lanes: the watched lanes, the order of simulator reads: every agent's incoming lanes
+            first (``lanes[:n_incoming]``), then the outgoing lanes that are nobody's incoming.
         lane_index: shape (n_agents, max_lanes); ``lanes[lane_index[a, k]]`` is agent a's k-th
             incoming lane (padding entries point at lane 0 and are masked out).
         lane_mask: shape (n_agents, max_lanes), bool; True where the entry is a real lane.
@@ -31,10 +32,15 @@ class AgentLayout:
     lane_index: np.ndarray
     lane_mask: np.ndarray
     n_actions: np.ndarray
+    n_incoming: int
 
     @classmethod
     def build(cls, network: Network, agents: tuple[str, ...], n_actions: list[int]) -> AgentLayout:
-        lanes = network.incoming_lanes
+        incoming = network.incoming_lanes
+        outgoing = sorted(
+            {lane for a in agents for lane in network.junctions[a].outgoing_lanes} - set(incoming)
+        )
+        lanes = (*incoming, *outgoing)
         position = {lane: i for i, lane in enumerate(lanes)}
         per_agent = [network.junctions[a].incoming_lanes for a in agents]
         width = max(len(x) for x in per_agent)
@@ -43,7 +49,7 @@ class AgentLayout:
         for row, agent_lanes in enumerate(per_agent):
             index[row, : len(agent_lanes)] = [position[lane] for lane in agent_lanes]
             mask[row, : len(agent_lanes)] = True
-        return cls(agents, lanes, index, mask, np.asarray(n_actions, dtype=np.int64))
+        return cls(agents, lanes, index, mask, np.asarray(n_actions, dtype=np.int64), len(incoming))
 
     @property
     def max_lanes(self) -> int:

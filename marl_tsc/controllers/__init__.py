@@ -1,0 +1,42 @@
+"""Controllers: one interface (:class:`~marl_tsc.controllers.base.Controller`) for every policy.
+
+| name           | what                                                        | who runs the lights |
+|----------------|-------------------------------------------------------------|---------------------|
+| ``fixed``      | Webster cycle, greens proportional to demand (paper IV-D)   | SUMO static program |
+| ``actuated``   | gap-based, max-gap 5 s (paper IV-D)                         | SUMO actuated       |
+| ``delay_based``| time-loss-based, minTimeloss 1 s (paper IV-D)               | SUMO delay_based    |
+| ``max_pressure``| Varaiya's max-pressure over the 8 phases                   | the env             |
+| ``lqf``        | longest-queue-first over the 8 phases                       | the env             |
+| ``random``     | uniformly random phase                                      | the env             |
+"""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any
+
+from marl_tsc.controllers.base import Controller, ControllerError
+from marl_tsc.controllers.programs import Actuated, DelayBased, FixedTime
+from marl_tsc.controllers.rules import LongestQueueFirst, MaxPressure, RandomController
+
+CONTROLLERS: dict[str, type[Controller]] = {
+    cls.name: cls
+    for cls in (FixedTime, Actuated, DelayBased, MaxPressure, LongestQueueFirst, RandomController)
+}
+BASELINES = tuple(CONTROLLERS)
+
+
+def make_controller(name: str, **options: Any) -> Controller:
+    """A controller by registry name with its options (e.g. ``max_green=45``); ControllerError
+    listing the valid names or options otherwise."""
+    if name not in CONTROLLERS:
+        raise ControllerError(f"unknown controller {name!r}; expected one of {list(CONTROLLERS)}")
+    cls = CONTROLLERS[name]
+    accepted = [p for p in inspect.signature(cls.__init__).parameters if p != "self"]
+    unknown = sorted(set(options) - set(accepted))
+    if unknown:
+        raise ControllerError(f"controller {name!r} has no option(s) {unknown}; its options are {accepted}")
+    return cls(**options)
+
+
+__all__ = ["BASELINES", "CONTROLLERS", "Controller", "ControllerError", "make_controller"]

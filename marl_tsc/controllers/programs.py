@@ -1,0 +1,261 @@
+"""Controllers that hand the lights to SUMO's own signal programs: the paper's three benchmarks.
+
+All three cycle through the same four phases, the usual dual-ring sequence with leading
+protected lefts, each followed by ``yellow`` seconds of yellow on the links that lose green:
+
+    NS_left -> NS_through -> EW_left -> EW_through -> (repeat)
+
+(the single-approach phases of the action set are not used: with opposing demands of the same
+order, the paired phases serve two approaches at once.)
+
+- :class:`FixedTime`: green splits pre-calculated from the demand (paper IV-D): Webster's cycle
+  ``C = (1.5 L + 5) / (1 - Y)`` clipped to ``cycle_bounds``, with lost time ``L`` = 4 x yellow
+  and ``Y`` the sum of the phases' critical flow ratios (critical lane flow / saturation flow of
+  0.5 veh/s/lane = 1800 veh/h); the effective green ``C - L`` is split in proportion to the
+  flow ratios, no green shorter than ``min_green``.
+- :class:`Actuated` (gap-based): SUMO ``type="actuated"``; a green is extended while vehicles keep
+  arriving with time gaps <= ``max_gap`` = 5 s at SUMO's induction loops, between ``min_green``
+  and ``max_green``.
+- :class:`DelayBased` (time-loss-based): SUMO ``type="delay_based"``; a green is extended while a
+  vehicle within ``detector_range`` has accumulated time loss > ``min_time_loss`` = 1 s, between
+  ``min_green`` and ``max_green``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import Any
+
+from marl_tsc.controllers.base import ControllerError, HoldController
+from marl_tsc.routes import link_rates
+from marl_tsc.signal import Phase, PhaseLayoutError, paper_phases, transition_state
+from marl_tsc.topology import Network, SignalJunction
+
+RING = ("NS_left", "NS_through", "EW_left", "EW_through")
+SATURATION_FLOW = 0.5  # vehicles per second per lane (1800 veh/h)
+PROGRAM_ID = "marl_tsc"
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("MARL_TSC_CACHE", Path.home() / ".cache" / "marl_tsc")) / "programs"
+
+
+def ring_phases(junction: SignalJunction) -> tuple[Phase, ...]:
+    """The four phases of :data:`RING` for ``junction``; ControllerError if it lacks them."""
+    try:
+        by_name = {p.name: p for p in paper_phases(junction)}
+    except PhaseLayoutError as err:
+        raise ControllerError(f"SUMO-program baselines need the paper's 8-phase layout: {err}") from err
+    return tuple(by_name[name] for name in RING)
+
+
+def write_program(
+    network: Network,
+    kind: str,
+    greens: dict[str, list[tuple[float, float, float]]],
+    yellow: int,
+    params: dict[str, str],
+) -> Path:
+    """Write one ``<tlLogic>`` per junction into an additional file and return its path.
+
+    ``greens[tls]`` holds (duration, minDur, maxDur) in seconds for each :data:`RING` phase. The
+    file lives in a cache folder named by its content hash and is written atomically, so
+    parallel workers can share it.
+    """
+    root = ET.Element("additional")
+    for tls, timings in greens.items():
+        junction = network.junctions[tls]
+        phases = ring_phases(junction)
+        logic = ET.SubElement(
+            root, "tlLogic", {"id": tls, "type": kind, "programID": PROGRAM_ID, "offset": "0"}
+        )
+        for key, value in params.items():
+            ET.SubElement(logic, "param", {"key": key, "value": value})
+        for k, (phase, (duration, min_dur, max_dur)) in enumerate(zip(phases, timings, strict=True)):
+            attrs = {"duration": f"{duration:g}", "state": phase.state(junction.n_links)}
+            if kind != "static":
+                attrs |= {"minDur": f"{min_dur:g}", "maxDur": f"{max_dur:g}"}
+            ET.SubElement(logic, "phase", attrs)
+            if yellow > 0:
+                following = phases[(k + 1) % len(phases)]
+                state = transition_state(phase, following, junction.n_links)
+                ET.SubElement(logic, "phase", {"duration": str(yellow), "state": state})
+    ET.indent(root, space="    ")
+    data = ET.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
+    folder = _cache_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{kind}-{hashlib.sha256(data).hexdigest()[:16]}.add.xml"
+    if not path.exists():
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    return path
+
+
+def webster_splits(
+    flow_ratios: list[float], yellow: float, min_green: float, cycle_bounds: tuple[float, float]
+) -> tuple[float, list[float]]:
+    """Webster's cycle and greens split in proportion to ``flow_ratios`` (critical lane flow /
+    saturation flow, one per phase). Returns (cycle s, green s per phase), greens in whole
+    seconds (SUMO runs 1 s steps) summing to the cycle minus the lost time."""
+    n = len(flow_ratios)
+    lost = n * yellow
+    total = sum(flow_ratios)
+    low, high = cycle_bounds
+    cycle = high if total >= 0.95 else (1.5 * lost + 5.0) / (1.0 - total)
+    cycle = float(round(min(max(cycle, low, lost + n * min_green), high)))
+    effective = cycle - lost
+    weights = list(flow_ratios) if total > 0 else [1.0] * n
+    greens = [0.0] * n
+    fixed: set[int] = set()
+    while True:  # proportional split; phases that would fall below min_green get min_green
+        free = effective - min_green * len(fixed)
+        share = sum(w for i, w in enumerate(weights) if i not in fixed)
+        greens = [min_green if i in fixed else free * w / share for i, w in enumerate(weights)]
+        short = {i for i, g in enumerate(greens) if g < min_green and i not in fixed}
+        if not short:
+            break
+        fixed |= short
+    whole = [math.floor(g) for g in greens]  # largest-remainder rounding keeps the sum
+    for i in sorted(range(n), key=lambda i: greens[i] - whole[i], reverse=True)[
+        : round(effective - sum(whole))
+    ]:
+        whole[i] += 1
+    return cycle, [float(g) for g in whole]
+
+
+class FixedTime(HoldController):
+    """Fixed-time control: greens pre-calculated in proportion to the arrival rates (paper IV-D).
+
+    Args:
+        yellow: yellow seconds after each green (paper: 3).
+        min_green: shortest green, seconds.
+        cycle_bounds: (shortest, longest) cycle in seconds.
+        horizon: seconds of demand the rates are averaged over (P4's rates change in time; a
+            fixed-time plan sees only their episode mean).
+    """
+
+    name = "fixed"
+
+    def __init__(
+        self,
+        yellow: int = 3,
+        min_green: float = 5.0,
+        cycle_bounds: tuple[float, float] = (30.0, 120.0),
+        horizon: float = 1800.0,
+    ) -> None:
+        self.yellow = yellow
+        self.min_green = min_green
+        self.cycle_bounds = cycle_bounds
+        self.horizon = horizon
+
+    def plan(self, network: Network, route_files: tuple) -> dict[str, dict[str, Any]]:
+        """Per junction: ``flow_ratios`` and ``greens`` (s) per :data:`RING` phase, ``cycle`` (s)."""
+        rates = link_rates(network, tuple(route_files), self.horizon)
+        plans = {}
+        for tls, junction in network.junctions.items():
+            ratios = []
+            for phase in ring_phases(junction):
+                lane_flow: dict[str, float] = {}
+                for index in phase.green:
+                    lane = junction.links[index].from_lane
+                    lane_flow[lane] = lane_flow.get(lane, 0.0) + rates[(tls, index)]
+                ratios.append(max(lane_flow.values(), default=0.0) / SATURATION_FLOW)
+            cycle, greens = webster_splits(ratios, self.yellow, self.min_green, self.cycle_bounds)
+            plans[tls] = {"flow_ratios": ratios, "greens": greens, "cycle": cycle}
+        return plans
+
+    def env_options(self, network: Network, route_files: tuple) -> dict[str, Any]:
+        plans = self.plan(network, route_files)
+        greens = {tls: [(g, g, g) for g in plan["greens"]] for tls, plan in plans.items()}
+        path = write_program(network, "static", greens, self.yellow, {})
+        return {"sumo_program": PROGRAM_ID, "additional_files": (str(path),)}
+
+
+class _Adaptive(HoldController):
+    kind = ""
+
+    def __init__(self, yellow: int = 3, min_green: float = 5.0, max_green: float = 60.0) -> None:
+        if not 0 < min_green <= max_green:
+            raise ControllerError(
+                f"{self.name}: need 0 < min_green <= max_green, got {min_green}, {max_green}"
+            )
+        self.yellow = yellow
+        self.min_green = min_green
+        self.max_green = max_green
+
+    def params(self) -> dict[str, str]:
+        raise NotImplementedError
+
+    def env_options(self, network: Network, route_files: tuple) -> dict[str, Any]:
+        del route_files
+        timing = (self.min_green, self.min_green, self.max_green)
+        greens = {tls: [timing] * len(RING) for tls in network.junctions}
+        path = write_program(network, self.kind, greens, self.yellow, self.params())
+        return {"sumo_program": PROGRAM_ID, "additional_files": (str(path),)}
+
+
+class Actuated(_Adaptive):
+    """Gap-based actuated control (SUMO ``type="actuated"``).
+
+    Args:
+        max_gap: a green is extended while successive vehicles pass the loop within this many
+            seconds (paper: 5 s).
+        detector_gap: loop distance from the stop line, in seconds of travel at the speed limit.
+        passing_time: seconds a vehicle needs from the loop to the stop line (SUMO's default).
+        yellow, min_green, max_green: seconds.
+    """
+
+    name = "actuated"
+    kind = "actuated"
+
+    def __init__(
+        self,
+        max_gap: float = 5.0,
+        detector_gap: float = 2.0,
+        passing_time: float = 1.9,
+        yellow: int = 3,
+        min_green: float = 5.0,
+        max_green: float = 60.0,
+    ) -> None:
+        super().__init__(yellow, min_green, max_green)
+        self.max_gap, self.detector_gap, self.passing_time = max_gap, detector_gap, passing_time
+
+    def params(self) -> dict[str, str]:
+        return {
+            "max-gap": f"{self.max_gap:g}",
+            "detector-gap": f"{self.detector_gap:g}",
+            "passing-time": f"{self.passing_time:g}",
+        }
+
+
+class DelayBased(_Adaptive):
+    """Time-loss-based control (SUMO ``type="delay_based"``).
+
+    Args:
+        min_time_loss: a green is extended while an approaching vehicle has accumulated more
+            than this many seconds of time loss (paper: 1 s). SUMO reads the key ``minTimeloss``.
+        detector_range: metres upstream of the stop line that are watched.
+        yellow, min_green, max_green: seconds.
+    """
+
+    name = "delay_based"
+    kind = "delay_based"
+
+    def __init__(
+        self,
+        min_time_loss: float = 1.0,
+        detector_range: float = 100.0,
+        yellow: int = 3,
+        min_green: float = 5.0,
+        max_green: float = 60.0,
+    ) -> None:
+        super().__init__(yellow, min_green, max_green)
+        self.min_time_loss, self.detector_range = min_time_loss, detector_range
+
+    def params(self) -> dict[str, str]:
+        return {"minTimeloss": f"{self.min_time_loss:g}", "detectorRange": f"{self.detector_range:g}"}

@@ -1,0 +1,87 @@
+"""Rule-based controllers that choose among the env's phases under the same rules as the learning
+agent (delta-second decisions, yellow on change): max-pressure, longest-queue-first, random."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from marl_tsc.controllers.base import Controller
+
+
+def _choose(scores: np.ndarray, current: int) -> int:
+    """Highest score; the current phase wins ties (no needless yellow), then the lowest index."""
+    best = scores.max()
+    if scores[current] >= best - 1e-9:
+        return current
+    return int(np.flatnonzero(scores >= best - 1e-9)[0])
+
+
+class _PhaseScorer(Controller):
+    """Shared set-up: per agent, a (n_phases, n_watched_lanes) weight matrix W so that the score
+    of every phase is ``W @ lane_values``."""
+
+    def reset(self, env: Any, seed: int) -> None:
+        super().reset(env, seed)
+        position = {lane: i for i, lane in enumerate(env.layout.lanes)}
+        self._weights = {}
+        for agent in env.possible_agents:
+            junction = env.network.junctions[agent]
+            weights = np.zeros((len(env.phases[agent]), len(env.layout.lanes)))
+            for p, phase in enumerate(env.phases[agent]):
+                self._fill(weights[p], phase.green, junction, position)
+            self._weights[agent] = weights
+
+    def _fill(self, row: np.ndarray, green: frozenset[int], junction: Any, position: dict) -> None:
+        raise NotImplementedError
+
+    def _values(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def act(self, observations: dict[str, np.ndarray], infos: dict[str, dict]) -> dict[str, int]:
+        values = self._values()
+        return {a: _choose(self._weights[a] @ values, infos[a]["phase"]) for a in observations}
+
+
+class MaxPressure(_PhaseScorer):
+    """Max-pressure (Varaiya 2013): pick the phase with the largest pressure.
+
+    Pressure of a phase = sum over its green links of (vehicles on the link's incoming lane -
+    vehicles on its outgoing lane). Vehicle counts on 150 m lanes stand in for queue lengths.
+    Decisions every delta seconds with the same yellow as the learning agent.
+    """
+
+    name = "max_pressure"
+
+    def _fill(self, row: np.ndarray, green: frozenset[int], junction: Any, position: dict) -> None:
+        for index in green:
+            link = junction.links[index]
+            row[position[link.from_lane]] += 1.0
+            row[position[link.to_lane]] -= 1.0
+
+    def _values(self) -> np.ndarray:
+        return self.env.reading.vehicles.astype(float)
+
+
+class LongestQueueFirst(_PhaseScorer):
+    """Longest-queue-first (greedy): pick the phase whose green serves the most halting vehicles
+    (each incoming lane counted once per phase). Same delta and yellow as the learning agent."""
+
+    name = "lqf"
+
+    def _fill(self, row: np.ndarray, green: frozenset[int], junction: Any, position: dict) -> None:
+        for lane in {junction.links[index].from_lane for index in green}:
+            row[position[lane]] = 1.0
+
+    def _values(self) -> np.ndarray:
+        return self.env.reading.halting.astype(float)
+
+
+class RandomController(Controller):
+    """Uniformly random valid phase every decision step (a floor for sanity); seeded per run."""
+
+    name = "random"
+
+    def act(self, observations: dict[str, np.ndarray], infos: dict[str, dict]) -> dict[str, int]:
+        return {a: int(self.rng.choice(np.flatnonzero(infos[a]["action_mask"]))) for a in observations}

@@ -1,0 +1,197 @@
+"""The evaluation harness end to end on the real paper intersection (tiny budgets)."""
+
+from __future__ import annotations
+
+import csv
+
+import networkx as nx
+import pytest
+
+from generators.netconvert import build_network
+from marl_tsc import evaluate as ev
+from marl_tsc.controllers import ControllerError
+from marl_tsc.signal import PhaseLayoutError
+
+TINY = {"horizon": 120}
+
+
+def _rows(path):
+    with path.open() as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_evaluation_writes_every_artefact_in_parallel(tmp_path):
+    result = ev.evaluate(
+        "single",
+        ["P1", "P4"],
+        ["fixed", "max_pressure"],
+        runs=2,
+        out=tmp_path,
+        workers=2,
+        reference="fixed",
+        env_options=TINY,
+        progress=False,
+    )
+    assert len(result.rows) == 8 and not result.failures
+    for name in (
+        "episodes.csv",
+        "summary.csv",
+        "paired.csv",
+        "report.md",
+        "box_avg_queue.png",
+        "box_avg_wait.png",
+    ):
+        assert (tmp_path / name).stat().st_size > 0, name
+    rows = _rows(tmp_path / "episodes.csv")
+    # run r of every controller used the same seed
+    assert {(r["controller"], r["demand"], r["seed"]) for r in rows} == {
+        (c, d, str(ev.EVALUATION_SEED + k))
+        for c in ("fixed", "max_pressure")
+        for d in ("P1", "P4")
+        for k in (0, 1)
+    }
+    report = (tmp_path / "report.md").read_text()
+    assert "Paired against fixed" in report and "max_pressure" in report
+
+
+def test_parallel_and_serial_runs_agree(tmp_path):
+    a = ev.evaluate(
+        "single",
+        ["P2"],
+        ["lqf"],
+        runs=2,
+        out=tmp_path / "a",
+        workers=2,
+        env_options=TINY,
+        progress=False,
+        reference=None,
+    )
+    b = ev.evaluate(
+        "single",
+        ["P2"],
+        ["lqf"],
+        runs=2,
+        out=tmp_path / "b",
+        workers=1,
+        env_options=TINY,
+        progress=False,
+        reference=None,
+    )
+    key = lambda r: r["seed"]  # noqa: E731
+    strip = lambda r: {k: v for k, v in r.items() if k != "wall_s"}  # noqa: E731
+    assert [strip(r) for r in sorted(a.rows, key=key)] == [strip(r) for r in sorted(b.rows, key=key)]
+
+
+def test_interrupted_evaluation_resumes_without_recomputing(tmp_path):
+    first = ev.evaluate(
+        "single",
+        ["P1"],
+        ["random", "lqf"],
+        runs=3,
+        out=tmp_path,
+        workers=1,
+        env_options=TINY,
+        progress=False,
+        reference=None,
+    )
+    assert first.ran == 6
+    episodes = tmp_path / "episodes.csv"
+    lines = episodes.read_text().splitlines(keepends=True)
+    kept = lines[:4]  # header + 3 finished rows
+    episodes.write_text("".join(kept) + lines[4][: len(lines[4]) // 2])  # a row cut mid-write
+    before = _rows(episodes)[:3]
+    second = ev.evaluate(
+        "single",
+        ["P1"],
+        ["random", "lqf"],
+        runs=3,
+        out=tmp_path,
+        workers=1,
+        env_options=TINY,
+        progress=False,
+        reference=None,
+    )
+    assert second.ran == 3
+    after = _rows(episodes)
+    assert len(after) == 6
+    assert after[:3] == before  # finished rows untouched
+    assert len({(r["controller"], r["seed"]) for r in after}) == 6  # each episode exactly once
+
+
+def test_resume_with_another_configuration_is_refused(tmp_path):
+    ev.evaluate(
+        "single",
+        ["P1"],
+        ["lqf"],
+        runs=1,
+        out=tmp_path,
+        workers=1,
+        env_options=TINY,
+        progress=False,
+        reference=None,
+    )
+    with pytest.raises(ValueError, match="another configuration"):
+        ev.evaluate(
+            "single",
+            ["P1"],
+            ["lqf"],
+            runs=1,
+            out=tmp_path,
+            workers=1,
+            env_options={"horizon": 60},
+            progress=False,
+            reference=None,
+        )
+
+
+def test_unknown_names_list_the_valid_ones(tmp_path):
+    with pytest.raises(ControllerError, match=r"\['sotl'\].*'delay_based'"):
+        ev.plan("single", ["P1"], ["sotl"], runs=1)
+    with pytest.raises(ValueError, match=r"unknown demand 'P7'.*'P4'"):
+        ev.plan("single", ["P7"], ["fixed"], runs=1)
+
+
+def test_a_network_without_the_8_phase_layout_is_refused_before_running(tmp_path):
+    graph = nx.Graph()
+    graph.add_node("C", x=0.0, y=0.0, kind="traffic_light")
+    for name, (x, y) in {"W": (-150, 0), "E": (150, 0), "S": (0, -150)}.items():
+        graph.add_node(name, x=float(x), y=float(y), kind="fringe")
+        graph.add_edge("C", name, lanes=3, speed=13.42, length=150.0)
+    net = build_network(graph, tmp_path, "tee")
+    routes = tmp_path / "tee.rou.xml"
+    routes.write_text(
+        '<routes><flow id="f" begin="0" end="10" probability="0.1"><route edges="W-C C-E"/></flow></routes>'
+    )
+    with pytest.raises(PhaseLayoutError, match=r"junction 'C'.*\('N', 'through'\)"):
+        ev.plan(str(net), [str(routes)], ["max_pressure"], runs=1)
+
+
+def test_cli_prints_a_table(tmp_path, capsys):
+    code = ev.main(
+        [
+            "--demand",
+            "P3",
+            "--controllers",
+            "delay_based",
+            "fixed",
+            "--runs",
+            "1",
+            "--horizon",
+            "100",
+            "--out",
+            str(tmp_path),
+            "--workers",
+            "1",
+            "--no-progress",
+            "--set",
+            "delay_based.max_green=40",
+        ]
+    )
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "| delay_based |" in out and "| fixed |" in out
+
+
+def test_cli_bad_controller_option(tmp_path, capsys):
+    assert ev.main(["--runs", "1", "--out", str(tmp_path), "--set", "fixed.bogus=1"]) == 2
+    assert "no option(s) ['bogus']" in capsys.readouterr().err
