@@ -28,15 +28,16 @@ from pathlib import Path
 from typing import Any
 
 from marl_tsc import scenario as scenarios
-from marl_tsc.controllers import CONTROLLERS, Controller, ControllerError, make_controller
+from marl_tsc.controllers import BASELINES, CONTROLLERS, Controller, ControllerError, make_controller
 from marl_tsc.executor import LocalPool, Outcome
 from marl_tsc.files import write_csv, write_json, write_text
+from marl_tsc.seeds import EVALUATION_BASE
 from marl_tsc.stats import paired, summarize
 
 METRICS = ("avg_queue", "avg_wait", "time_loss", "throughput", "final_queue", "teleports", "collisions")
 PLOT_METRICS = ("avg_queue", "avg_wait", "time_loss")
 KEY = ("controller", "demand", "run", "seed")
-EVALUATION_SEED = 100_000  # evaluation seeds: EVALUATION_SEED + run; training seeds stay below it
+EVALUATION_SEED = EVALUATION_BASE  # run r uses EVALUATION_SEED + r (marl_tsc.seeds)
 
 
 def run_episode(env: Any, controller: Controller, seed: int) -> dict[str, float]:
@@ -94,11 +95,13 @@ def plan(
 
     if runs < 1:
         raise ValueError(f"--runs must be >= 1, got {runs}")
-    unknown = [c for c in controllers if c not in CONTROLLERS]
-    if unknown:
-        raise ControllerError(f"unknown controller(s) {unknown}; expected some of {list(CONTROLLERS)}")
     env_options = dict(env_options or {})
     controller_options = controller_options or {}
+    unknown = [
+        c for c in controllers if c not in CONTROLLERS and "controller" not in controller_options.get(c, {})
+    ]
+    if unknown:
+        raise ControllerError(f"unknown controller(s) {unknown}; expected some of {list(CONTROLLERS)}")
     named = str(net) in scenarios.NAMED_DEMANDS
     tasks = []
     for demand in demands:
@@ -330,8 +333,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--controllers",
         nargs="+",
-        default=list(CONTROLLERS),
-        help=f"controllers to compare (default: all of {list(CONTROLLERS)})",
+        default=list(BASELINES),
+        help=f"controllers to compare (default: the baselines {list(BASELINES)})",
     )
     parser.add_argument("--runs", type=int, default=100, help="episodes per controller and demand")
     parser.add_argument(

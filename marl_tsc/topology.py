@@ -262,9 +262,11 @@ def _signal_junction(
                 foes[other].add(index)
 
     ordered_edges = sorted(bearings, key=lambda e: (bearings[e], e))
-    lane_rank = {lane: (ordered_edges.index(lk.from_edge), int(lane.rsplit("_", 1)[1]))
-                 for lk in links.values() for lane in [lk.from_lane]}  # fmt: skip
-    incoming = tuple(sorted(lane_rank, key=lambda lane: lane_rank[lane]))
+    edge_rank = {edge: rank for rank, edge in enumerate(ordered_edges)}
+    lane_rank = {
+        lk.from_lane: (edge_rank[lk.from_edge], int(lk.from_lane.rsplit("_", 1)[1])) for lk in links.values()
+    }
+    incoming = tuple(sorted(lane_rank, key=lane_rank.__getitem__))
     outgoing = tuple(sorted({lk.to_lane for lk in links.values()}))
     return SignalJunction(
         id=tls,

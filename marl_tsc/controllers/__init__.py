@@ -8,6 +8,7 @@
 | ``max_pressure``| Varaiya's max-pressure over the 8 phases                   | the env             |
 | ``lqf``        | longest-queue-first over the 8 phases                       | the env             |
 | ``random``     | uniformly random phase                                      | the env             |
+| ``dqn``        | a trained Q-network, greedy (option ``checkpoint``)         | the env             |
 """
 
 from __future__ import annotations
@@ -16,19 +17,33 @@ import inspect
 from typing import Any
 
 from marl_tsc.controllers.base import Controller, ControllerError
+from marl_tsc.controllers.learned import DQNController
 from marl_tsc.controllers.programs import Actuated, DelayBased, FixedTime
 from marl_tsc.controllers.rules import LongestQueueFirst, MaxPressure, RandomController
 
 CONTROLLERS: dict[str, type[Controller]] = {
     cls.name: cls
-    for cls in (FixedTime, Actuated, DelayBased, MaxPressure, LongestQueueFirst, RandomController)
+    for cls in (
+        FixedTime,
+        Actuated,
+        DelayBased,
+        MaxPressure,
+        LongestQueueFirst,
+        RandomController,
+        DQNController,
+    )
 }
-BASELINES = tuple(CONTROLLERS)
+BASELINES = tuple(name for name in CONTROLLERS if name != "dqn")
 
 
 def make_controller(name: str, **options: Any) -> Controller:
     """A controller by registry name with its options (e.g. ``max_green=45``); ControllerError
-    listing the valid names or options otherwise."""
+    listing the valid names or options otherwise. A label that is not a registry name may stand
+    for one given as the option ``controller``: ``make_controller("rl_P1", controller="dqn",
+    checkpoint=...)``."""
+    if name not in CONTROLLERS and "controller" in options:
+        name = options.pop("controller")
+    options.pop("controller", None)
     if name not in CONTROLLERS:
         raise ControllerError(f"unknown controller {name!r}; expected one of {list(CONTROLLERS)}")
     cls = CONTROLLERS[name]
@@ -39,4 +54,4 @@ def make_controller(name: str, **options: Any) -> Controller:
     return cls(**options)
 
 
-__all__ = ["BASELINES", "CONTROLLERS", "Controller", "ControllerError", "make_controller"]
+__all__ = ["BASELINES", "CONTROLLERS", "Controller", "ControllerError", "DQNController", "make_controller"]

@@ -1,0 +1,64 @@
+"""The learned controller: a trained Q-network acting greedily (masked argmax), all agents in one
+forward pass. Usable as a plain policy in any loop: ``DQNController(checkpoint).act(obs, infos)``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from marl_tsc.controllers.base import Controller, ControllerError
+
+
+class DQNController(Controller):
+    """Greedy policy of a checkpoint written by :func:`marl_tsc.dqn.train`.
+
+    Args:
+        checkpoint: path of the ``.pt`` checkpoint.
+        epsilon: exploration rate while evaluating (0: greedy, the default).
+    """
+
+    name = "dqn"
+
+    def __init__(self, checkpoint: str | Path | None = None, epsilon: float = 0.0) -> None:
+        from marl_tsc.dqn import QNetwork, load_checkpoint
+
+        if checkpoint is None:
+            raise ControllerError(
+                "controller 'dqn' needs a checkpoint (e.g. --set dqn.checkpoint='\"m.pt\"')"
+            )
+        state = load_checkpoint(Path(checkpoint))
+        shape, config = state["shape"], state["config"]
+        self.checkpoint = Path(checkpoint)
+        self.obs_scale = float(config.get("obs_scale", 1.0))
+        self.obs_dim, self.n_actions = shape["obs_dim"], shape["n_actions"]
+        self.q = QNetwork(self.obs_dim, self.n_actions, tuple(config["hidden"]))
+        self.q.load_state_dict(state["q"])
+        self.q.eval()
+        self.epsilon = epsilon
+
+    def check(self, env: Any) -> None:
+        agent = env.possible_agents[0]
+        obs_dim = env.observation_space(agent).shape[0]
+        n_actions = env.action_space(agent).n
+        if (obs_dim, n_actions) != (self.obs_dim, self.n_actions):
+            raise ControllerError(
+                f"checkpoint {self.checkpoint} expects observations of {self.obs_dim} values and "
+                f"{self.n_actions} actions; this env has {obs_dim} and {n_actions}"
+            )
+
+    def act(self, observations: dict[str, np.ndarray], infos: dict[str, dict]) -> dict[str, int]:
+        from marl_tsc.dqn import select_actions
+
+        agents = list(observations)
+        obs = np.stack([observations[a] for a in agents]).astype(np.float32)
+        mask = np.stack([infos[a]["action_mask"] for a in agents])
+        actions = select_actions(self.q, obs, mask, self.epsilon, self.rng, self.obs_scale)
+        return {a: int(actions[i]) for i, a in enumerate(agents)}
+
+    def q_values(self, obs: np.ndarray) -> np.ndarray:
+        """Q-values for a batch of observations (n, obs_dim) -> (n, n_actions)."""
+        with torch.no_grad():
+            return self.q(torch.as_tensor(obs * self.obs_scale, dtype=torch.float32)).numpy()

@@ -1,0 +1,482 @@
+"""Double DQN for traffic-signal control, batched over agents (paper section III-C, Table II).
+
+Reads top to bottom like CleanRL's ``dqn.py``: the configuration, the Q-network, the replay
+buffer, the exploration schedule, action selection, the learning step, then the training loop.
+Unlike a script it is importable: :func:`train` runs a whole training and returns its log.
+
+Batched over agents from the start: one forward pass chooses every junction's action, the replay
+buffer holds all agents' transitions, and one set of weights is shared by all agents
+(independent learners: each agent treats the others as part of its environment). The paper's
+single intersection is the case n_agents = 1.
+
+Choices the paper leaves open (its Fig. 3 is not available):
+
+- Q-network: an MLP, inputs -> 64 -> 64 -> actions, ReLU (``hidden``).
+- Exploration: epsilon decays exponentially with the number of decision steps, as in the 2019
+  PyTorch DQN tutorial whose constants the paper's Table II matches:
+  ``eps = end + (start - end) * exp(-decisions / eps_decay)``, with ``eps_decay`` = 3000
+  decisions (about 20 of the paper's 1800 s episodes; eps ~ 0.06 after 100 episodes).
+- Learning: one minibatch update per decision step once the buffer holds ``batch_size``
+  transitions; no gradient clipping in the paper preset.
+- Target network: copied every ``target_update_seconds`` = 1800 simulated seconds (one episode).
+- Replay memory: ``buffer_size`` transitions in total (all agents together).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import random
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from marl_tsc.seeds import training_seed
+
+
+# -- configuration -------------------------------------------------------------------------------
+@dataclass
+class DQNConfig:
+    """Hyper-parameters; the defaults are the paper's Table II where it gives them."""
+
+    hidden: tuple[int, ...] = (64, 64)
+    """hidden layer sizes of the Q-network MLP"""
+    optimizer: str = "sgd"
+    """"sgd" (the paper) or "adam\""""
+    learning_rate: float = 0.01
+    """optimizer step size (Table II: 0.01)"""
+    momentum: float = 0.9
+    """SGD momentum (Table II: 0.9); ignored by Adam"""
+    buffer_size: int = 10_000
+    """replay memory M, in transitions over all agents (Table II: 10000)"""
+    batch_size: int = 128
+    """minibatch B (Table II: 128)"""
+    gamma: float = 0.999
+    """discount factor (Table II: 0.999)"""
+    eps_start: float = 0.9
+    """starting epsilon (Table II: 0.9)"""
+    eps_end: float = 0.05
+    """ending epsilon (Table II: 0.05)"""
+    eps_decay: float = 3000.0
+    """decision steps for epsilon to fall by a factor e towards eps_end"""
+    target_update_seconds: int = 1800
+    """copy the online network to the target every this many simulated seconds (Table II)"""
+    double: bool = True
+    """double DQN target, equation (8): online argmax, target evaluation"""
+    grad_clip: float | None = None
+    """clip the gradient norm to this value; None: no clipping (the paper)"""
+    reward_scale: float = 1.0
+    """rewards are multiplied by this before learning (1: the paper's raw rewards)"""
+    obs_scale: float = 1.0
+    """observations are multiplied by this before the network (1: raw queue counts)"""
+    torch_threads: int = 1
+    """torch CPU threads for the learner (small networks run fastest on one)"""
+
+    def __post_init__(self) -> None:
+        if self.optimizer not in ("sgd", "adam"):
+            raise ValueError(f"optimizer must be 'sgd' or 'adam', got {self.optimizer!r}")
+        if not 0 < self.gamma <= 1 or self.batch_size < 1 or self.buffer_size < self.batch_size:
+            raise ValueError(
+                f"need 0 < gamma <= 1 and 1 <= batch_size <= buffer_size; got gamma={self.gamma}, "
+                f"batch_size={self.batch_size}, buffer_size={self.buffer_size}"
+            )
+        self.hidden = tuple(int(h) for h in self.hidden)
+
+
+# -- Q-network -----------------------------------------------------------------------------------
+class QNetwork(nn.Module):
+    """MLP from an observation (obs_dim,) to one Q-value per action (n_actions,).
+
+    Works on any leading batch shape: (..., obs_dim) -> (..., n_actions).
+    """
+
+    def __init__(self, obs_dim: int, n_actions: int, hidden: tuple[int, ...] = (64, 64)) -> None:
+        super().__init__()
+        layers: list[nn.Module] = []
+        width = obs_dim
+        for size in hidden:
+            layers += [nn.Linear(width, size), nn.ReLU()]
+            width = size
+        layers.append(nn.Linear(width, n_actions))
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net(obs)
+
+
+def masked(q: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Q-values with invalid actions (mask 0) set to -inf, so argmax never picks them."""
+    return q.masked_fill(mask == 0, -math.inf)
+
+
+# -- replay buffer -------------------------------------------------------------------------------
+class ReplayBuffer:
+    """Preallocated ring buffer shaped (slots, n_agents, ...), as in Stable-Baselines3.
+
+    Each slot holds one decision step of every agent; sampling draws (slot, agent) pairs
+    uniformly, so each stored transition is equally likely. Capacity in transitions is
+    ``slots * n_agents`` with ``slots = max(1, capacity // n_agents)``.
+    """
+
+    def __init__(self, capacity: int, n_agents: int, obs_dim: int, n_actions: int) -> None:
+        self.slots = max(1, capacity // n_agents)
+        self.n_agents = n_agents
+        self.obs = np.zeros((self.slots, n_agents, obs_dim), dtype=np.float32)
+        self.next_obs = np.zeros((self.slots, n_agents, obs_dim), dtype=np.float32)
+        self.actions = np.zeros((self.slots, n_agents), dtype=np.int64)
+        self.rewards = np.zeros((self.slots, n_agents), dtype=np.float32)
+        self.terminated = np.zeros((self.slots, n_agents), dtype=np.float32)
+        self.next_mask = np.ones((self.slots, n_agents, n_actions), dtype=np.int8)
+        self.pos = 0
+        self.full = False
+
+    def __len__(self) -> int:
+        """Stored transitions (all agents)."""
+        return (self.slots if self.full else self.pos) * self.n_agents
+
+    def add(self, obs, actions, rewards, next_obs, terminated, next_mask) -> None:
+        """Store one decision step of every agent; arrays shaped (n_agents, ...)."""
+        i = self.pos
+        self.obs[i], self.next_obs[i] = obs, next_obs
+        self.actions[i], self.rewards[i] = actions, rewards
+        self.terminated[i], self.next_mask[i] = terminated, next_mask
+        self.pos = (self.pos + 1) % self.slots
+        self.full = self.full or self.pos == 0
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """``batch_size`` transitions drawn uniformly with replacement; arrays (batch, ...)."""
+        filled = self.slots if self.full else self.pos
+        slot = rng.integers(0, filled, size=batch_size)
+        agent = rng.integers(0, self.n_agents, size=batch_size)
+        return {
+            "obs": self.obs[slot, agent],
+            "actions": self.actions[slot, agent],
+            "rewards": self.rewards[slot, agent],
+            "next_obs": self.next_obs[slot, agent],
+            "terminated": self.terminated[slot, agent],
+            "next_mask": self.next_mask[slot, agent],
+        }
+
+    def state_dict(self) -> dict[str, Any]:
+        names = ("obs", "next_obs", "actions", "rewards", "terminated", "next_mask", "pos", "full")
+        return {k: copy.deepcopy(getattr(self, k)) for k in names}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        for key, value in state.items():
+            setattr(self, key, value)
+
+
+# -- exploration ---------------------------------------------------------------------------------
+def epsilon(decisions: int, config: DQNConfig) -> float:
+    """Exploration rate after ``decisions`` decision steps (exponential decay)."""
+    return config.eps_end + (config.eps_start - config.eps_end) * math.exp(-decisions / config.eps_decay)
+
+
+def select_actions(
+    q_network: QNetwork,
+    obs: np.ndarray,
+    mask: np.ndarray,
+    eps: float,
+    rng: np.random.Generator,
+    obs_scale: float = 1.0,
+) -> np.ndarray:
+    """Epsilon-greedy actions for all agents in one forward pass.
+
+    Args:
+        obs: (n_agents, obs_dim) observations.
+        mask: (n_agents, n_actions) valid actions (1) per agent.
+        eps: exploration rate; one uniform draw per agent decides explore or exploit, and an
+            exploring agent picks uniformly among its valid actions.
+
+    Returns:
+        (n_agents,) int64 actions.
+    """
+    with torch.no_grad():
+        q = q_network(torch.as_tensor(obs * obs_scale, dtype=torch.float32))
+        greedy = masked(q, torch.as_tensor(mask)).argmax(dim=-1).numpy()
+    explore = rng.random(len(obs)) < eps
+    actions = greedy.copy()
+    for agent in np.flatnonzero(explore):
+        actions[agent] = rng.choice(np.flatnonzero(mask[agent]))
+    return actions.astype(np.int64)
+
+
+# -- learning ------------------------------------------------------------------------------------
+def td_target(
+    q_network: QNetwork, target_network: QNetwork, batch: dict[str, torch.Tensor], gamma: float, double: bool
+) -> torch.Tensor:
+    """Learning target y of equation (8), shape (batch,).
+
+    ``y = r + gamma * (1 - terminated) * Q_target(s', argmax_a' Q_online(s', a'))`` (double DQN),
+    or ``max_a' Q_target(s', a')`` when ``double`` is False. Invalid next actions are masked.
+    Truncation at the horizon is not termination, so those transitions bootstrap.
+    """
+    with torch.no_grad():
+        target_q = masked(target_network(batch["next_obs"]), batch["next_mask"])
+        if double:
+            best = masked(q_network(batch["next_obs"]), batch["next_mask"]).argmax(dim=-1, keepdim=True)
+            next_value = target_q.gather(-1, best).squeeze(-1)
+        else:
+            next_value = target_q.max(dim=-1).values
+        return batch["rewards"] + gamma * (1.0 - batch["terminated"]) * next_value
+
+
+def huber(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    """Equation (6): mean of 0.5 (y - x)^2 where |y - x| < 1, else |y - x| - 0.5."""
+    return nn.functional.smooth_l1_loss(x, y, beta=1.0)
+
+
+def learn_step(
+    q_network: QNetwork,
+    target_network: QNetwork,
+    optimizer: torch.optim.Optimizer,
+    batch_np: dict[str, np.ndarray],
+    config: DQNConfig,
+) -> float:
+    """One gradient step on a minibatch; returns the loss."""
+    batch = {k: torch.as_tensor(v) for k, v in batch_np.items()}
+    batch["obs"] = batch["obs"] * config.obs_scale
+    batch["next_obs"] = batch["next_obs"] * config.obs_scale
+    batch["rewards"] = batch["rewards"] * config.reward_scale
+    y = td_target(q_network, target_network, batch, config.gamma, config.double)
+    x = q_network(batch["obs"]).gather(-1, batch["actions"].unsqueeze(-1)).squeeze(-1)
+    loss = huber(x, y)
+    optimizer.zero_grad()
+    loss.backward()
+    if config.grad_clip is not None:
+        nn.utils.clip_grad_norm_(q_network.parameters(), config.grad_clip)
+    optimizer.step()
+    return float(loss.item())
+
+
+def make_optimizer(q_network: QNetwork, config: DQNConfig) -> torch.optim.Optimizer:
+    if config.optimizer == "adam":
+        return torch.optim.Adam(q_network.parameters(), lr=config.learning_rate)
+    return torch.optim.SGD(q_network.parameters(), lr=config.learning_rate, momentum=config.momentum)
+
+
+# -- training ------------------------------------------------------------------------------------
+@dataclass
+class TrainConfig:
+    """One training run.
+
+    Attributes:
+        net, demand: the scenario (see :func:`marl_tsc.parallel_env`).
+        episodes: training episodes (paper: 200 of 1800 s).
+        seed: experiment seed: seeds Python, numpy and torch, and derives every SUMO seed
+            (:func:`marl_tsc.seeds.training_seed`).
+        env_options: options of :class:`marl_tsc.env.TrafficSignalEnv` (delta, horizon, ...).
+        dqn: the learner's hyper-parameters.
+        checkpoint: file written (atomically) after every episode; training resumes from it.
+    """
+
+    net: str = "single"
+    demand: str | None = "P1"
+    episodes: int = 200
+    seed: int = 0
+    env_options: dict = field(default_factory=dict)
+    dqn: DQNConfig = field(default_factory=DQNConfig)
+    checkpoint: Path | None = None
+
+
+COUNTERS = ("decisions", "updates", "sim_seconds", "last_target_update", "episode")
+
+
+class Agent:
+    """The learner's state: online and target networks, optimizer, replay, counters, RNG."""
+
+    def __init__(self, obs_dim: int, n_actions: int, n_agents: int, config: DQNConfig, seed: int) -> None:
+        self.config = config
+        self.obs_dim, self.n_actions, self.n_agents = obs_dim, n_actions, n_agents
+        torch.manual_seed(seed)
+        self.q = QNetwork(obs_dim, n_actions, config.hidden)
+        self.target = copy.deepcopy(self.q)
+        self.optimizer = make_optimizer(self.q, config)
+        self.buffer = ReplayBuffer(config.buffer_size, n_agents, obs_dim, n_actions)
+        self.rng = np.random.default_rng(seed)
+        self.decisions = 0
+        self.updates = 0
+        self.sim_seconds = 0.0
+        self.last_target_update = 0.0
+        self.episode = 0
+        self.log: list[dict] = []
+
+    def act(self, obs: np.ndarray, mask: np.ndarray, explore: bool = True) -> np.ndarray:
+        eps = epsilon(self.decisions, self.config) if explore else 0.0
+        return select_actions(self.q, obs, mask, eps, self.rng, self.config.obs_scale)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "q": self.q.state_dict(),
+            "target": self.target.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "buffer": self.buffer.state_dict(),
+            "rng": self.rng.bit_generator.state,
+            "python_rng": random.getstate(),
+            "torch_rng": torch.get_rng_state(),
+            "counters": {k: getattr(self, k) for k in COUNTERS},
+            "log": copy.deepcopy(self.log),
+            "config": asdict(self.config),
+            "shape": {"obs_dim": self.obs_dim, "n_actions": self.n_actions, "n_agents": self.n_agents},
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.q.load_state_dict(state["q"])
+        self.target.load_state_dict(state["target"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.buffer.load_state_dict(state["buffer"])
+        self.rng.bit_generator.state = state["rng"]
+        random.setstate(state["python_rng"])
+        torch.set_rng_state(state["torch_rng"])
+        for key, value in state["counters"].items():
+            setattr(self, key, value)
+        self.log = list(state["log"])
+
+
+def save_checkpoint(agent: Agent, path: Path, extra: dict | None = None) -> Path:
+    """Write weights, optimizer, replay, counters and RNG states to ``path`` (temp + rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    torch.save({**agent.state_dict(), "extra": extra or {}}, tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def load_checkpoint(path: Path) -> dict[str, Any]:
+    """Read a checkpoint written by :func:`save_checkpoint`; clear error if it is not one."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint not found: {path}")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as err:
+        raise ValueError(f"{path} is not a marl_tsc checkpoint: {err}") from err
+    if not isinstance(state, dict) or "q" not in state or "shape" not in state:
+        raise ValueError(f"{path} is not a marl_tsc checkpoint (no Q-network weights)")
+    return state
+
+
+def agent_from_checkpoint(path: Path) -> Agent:
+    """An :class:`Agent` with everything restored from ``path``."""
+    state = load_checkpoint(path)
+    shape = state["shape"]
+    config = DQNConfig(**state["config"])
+    agent = Agent(shape["obs_dim"], shape["n_actions"], shape["n_agents"], config, seed=0)
+    agent.load_state_dict(state)
+    return agent
+
+
+def _batch(env: Any, observations: dict, infos: dict) -> tuple[np.ndarray, np.ndarray]:
+    agents = env.possible_agents
+    obs = np.stack([observations[a] for a in agents]).astype(np.float32)
+    mask = np.stack([infos[a]["action_mask"] for a in agents])
+    return obs, mask
+
+
+def train(
+    config: TrainConfig,
+    on_episode: Callable[[dict], None] | None = None,
+    make_env: Callable[..., Any] | None = None,
+) -> Agent:
+    """Train (or resume, when ``config.checkpoint`` exists) and return the agent.
+
+    After every episode a log row is appended to ``agent.log`` (episode metrics, return,
+    mean loss, epsilon, per-phase action counts, simulated seconds per wall second), passed to
+    ``on_episode``, and the checkpoint is written.
+    """
+    from marl_tsc.env import TrafficSignalEnv
+
+    # seeding: one experiment seed fixes Python, numpy, torch and (per episode) SUMO
+    random.seed(config.seed)
+    np.random.seed(config.seed % 2**32)
+    torch.set_num_threads(config.dqn.torch_threads)
+    make_env = make_env or TrafficSignalEnv
+    env = make_env(net=config.net, demand=config.demand, seed=config.seed, **config.env_options)
+    agents = env.possible_agents
+    obs_dim = int(env.observation_space(agents[0]).shape[0])
+    n_actions = int(env.action_space(agents[0]).n)
+    agent = Agent(obs_dim, n_actions, len(agents), config.dqn, config.seed)
+    if config.checkpoint is not None and Path(config.checkpoint).exists():
+        state = load_checkpoint(config.checkpoint)
+        if state["shape"] != {"obs_dim": obs_dim, "n_actions": n_actions, "n_agents": len(agents)}:
+            raise ValueError(
+                f"checkpoint {config.checkpoint} was trained on another network: {state['shape']}"
+            )
+        agent.load_state_dict(state)
+
+    try:
+        while agent.episode < config.episodes:
+            row = run_training_episode(env, agent, training_seed(config.seed, agent.episode))
+            agent.episode += 1
+            agent.log.append(row)
+            if config.checkpoint is not None:
+                save_checkpoint(agent, config.checkpoint, {"train": _plain(config)})
+            if on_episode is not None:
+                on_episode(row)
+    finally:
+        env.close()
+    return agent
+
+
+def run_training_episode(env: Any, agent: Agent, sumo_seed: int) -> dict[str, float]:
+    """One episode of acting, storing and learning; returns the episode's log row."""
+    config = agent.config
+    start = time.perf_counter()
+    observations, infos = env.reset(seed=sumo_seed)
+    obs, mask = _batch(env, observations, infos)
+    episode_return, losses = 0.0, []
+    counts = np.zeros(agent.n_actions, dtype=np.int64)
+    time_before = 0.0
+    while env.agents:
+        actions = agent.act(obs, mask)
+        agent.decisions += 1
+        counts += np.bincount(actions, minlength=agent.n_actions)
+        observations, rewards, terminations, _, infos = env.step(
+            {a: int(actions[i]) for i, a in enumerate(env.possible_agents)}
+        )
+        next_obs, next_mask = _batch(env, observations, infos)
+        reward = np.array([rewards[a] for a in env.possible_agents], dtype=np.float32)
+        terminated = np.array([terminations[a] for a in env.possible_agents], dtype=np.float32)
+        agent.buffer.add(obs, actions, reward, next_obs, terminated, next_mask)
+        episode_return += float(reward.mean())
+        obs, mask = next_obs, next_mask
+
+        if len(agent.buffer) >= config.batch_size:
+            batch = agent.buffer.sample(config.batch_size, agent.rng)
+            losses.append(learn_step(agent.q, agent.target, agent.optimizer, batch, config))
+            agent.updates += 1
+        now = next(iter(infos.values()))["time"]
+        agent.sim_seconds += now - time_before
+        time_before = now
+        if agent.sim_seconds - agent.last_target_update >= config.target_update_seconds:
+            agent.target.load_state_dict(agent.q.state_dict())
+            agent.last_target_update = agent.sim_seconds
+
+    metrics = next(iter(infos.values()))["episode"]
+    wall = time.perf_counter() - start
+    row = {
+        "episode": agent.episode,
+        **metrics,
+        "return": episode_return,
+        "loss": float(np.mean(losses)) if losses else math.nan,
+        "epsilon": epsilon(agent.decisions, config),
+        "decisions": float(agent.decisions),
+        "sim_seconds_per_s": metrics["seconds"] / wall,
+        "wall_s": wall,
+    }
+    row |= {f"action_{k}": int(c) for k, c in enumerate(counts)}
+    return row
+
+
+def _plain(config: TrainConfig) -> dict[str, Any]:
+    data = asdict(config)
+    data["checkpoint"] = str(config.checkpoint) if config.checkpoint else None
+    return data

@@ -1,0 +1,178 @@
+"""The DQN learner: targets, loss, replay, exploration, checkpoints, on real SUMO episodes."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from marl_tsc.controllers import DQNController, make_controller
+from marl_tsc.dqn import (
+    DQNConfig,
+    QNetwork,
+    ReplayBuffer,
+    TrainConfig,
+    agent_from_checkpoint,
+    epsilon,
+    huber,
+    select_actions,
+    td_target,
+    train,
+)
+from marl_tsc.evaluate import run_episode
+
+TINY_ENV = {"horizon": 100}
+TINY_DQN = {"batch_size": 8, "buffer_size": 64}
+
+
+class TableQ(nn.Module):
+    """Q-values looked up by the first observation entry (a row index)."""
+
+    def __init__(self, table):
+        super().__init__()
+        self.table = torch.tensor(table, dtype=torch.float32)
+
+    def forward(self, obs):
+        return self.table[obs[..., 0].long()]
+
+
+def _batch(**overrides):
+    batch = {
+        "next_obs": torch.tensor([[0.0], [1.0]]),
+        "rewards": torch.tensor([1.0, -2.0]),
+        "terminated": torch.tensor([0.0, 0.0]),
+        "next_mask": torch.ones(2, 3, dtype=torch.int8),
+    }
+    batch.update(overrides)
+    return batch
+
+
+def test_double_dqn_target_by_hand():
+    online = TableQ([[1.0, 5.0, 3.0], [4.0, 0.0, 2.0]])
+    target = TableQ([[10.0, 2.0, 7.0], [1.0, 8.0, 6.0]])
+    y = td_target(online, target, _batch(), gamma=0.5, double=True)
+    # row 0: online picks action 1, target values it 2; row 1: online picks 0, target says 1
+    assert y.tolist() == pytest.approx([1.0 + 0.5 * 2.0, -2.0 + 0.5 * 1.0])
+    y = td_target(online, target, _batch(), gamma=0.5, double=False)
+    assert y.tolist() == pytest.approx([1.0 + 0.5 * 10.0, -2.0 + 0.5 * 8.0])
+    mask = torch.tensor([[1, 0, 1], [1, 1, 1]], dtype=torch.int8)  # action 1 invalid in row 0
+    y = td_target(online, target, _batch(next_mask=mask), gamma=0.5, double=True)
+    assert y.tolist() == pytest.approx([1.0 + 0.5 * 7.0, -2.0 + 0.5 * 1.0])
+    y = td_target(online, target, _batch(terminated=torch.tensor([1.0, 0.0])), gamma=0.5, double=True)
+    assert y[0].item() == pytest.approx(1.0)  # no bootstrap from a terminal state
+
+
+def test_huber_loss_values():
+    x = torch.zeros(3)
+    assert huber(x, torch.tensor([0.5, 0.0, 0.0])).item() == pytest.approx(0.125 / 3)
+    assert huber(x, torch.tensor([3.0, 0.0, 0.0])).item() == pytest.approx(2.5 / 3)
+    assert huber(x, torch.tensor([-1.0, 0.0, 0.0])).item() == pytest.approx(0.5 / 3)
+
+
+def test_replay_ring_wraps_around():
+    buffer = ReplayBuffer(capacity=5, n_agents=1, obs_dim=2, n_actions=3)
+    for step in range(7):
+        obs = np.full((1, 2), step, np.float32)
+        buffer.add(
+            obs, np.array([step % 3]), np.array([step], np.float32), obs + 1, np.zeros(1), np.ones((1, 3))
+        )
+    assert len(buffer) == 5 and buffer.full and buffer.pos == 2
+    assert buffer.rewards[:, 0].tolist() == [5.0, 6.0, 2.0, 3.0, 4.0]  # the two oldest overwritten
+
+
+def test_replay_samples_every_agents_transitions_uniformly():
+    buffer = ReplayBuffer(capacity=40, n_agents=4, obs_dim=1, n_actions=2)
+    for step in range(10):
+        ids = np.arange(4, dtype=np.float32) + 4 * step  # a unique id per (step, agent)
+        buffer.add(ids[:, None], np.zeros(4, int), ids, ids[:, None], np.zeros(4), np.ones((4, 2)))
+    assert len(buffer) == 40
+    sample = buffer.sample(40_000, np.random.default_rng(0))["rewards"].astype(int)
+    counts = np.bincount(sample, minlength=40)
+    assert counts.min() > 0.8 * 1000 and counts.max() < 1.2 * 1000
+
+
+def test_epsilon_schedule_endpoints():
+    config = DQNConfig()
+    assert epsilon(0, config) == pytest.approx(0.9)
+    assert epsilon(10**7, config) == pytest.approx(0.05)
+    values = [epsilon(k, config) for k in range(0, 30_000, 1000)]
+    assert all(a > b for a, b in itertools.pairwise(values))
+
+
+def test_batched_forward_equals_per_agent_forward():
+    torch.manual_seed(0)
+    q = QNetwork(12, 8)
+    obs = torch.rand(9, 12) * 10
+    batched = q(obs)
+    for i in range(9):
+        assert torch.allclose(batched[i], q(obs[i]), atol=1e-6)
+
+
+def test_action_selection_respects_masks_and_draws_per_agent():
+    torch.manual_seed(0)
+    q = QNetwork(3, 4)
+    obs = np.random.default_rng(0).random((5, 3)).astype(np.float32)
+    mask = np.array([[1, 1, 1, 1], [0, 1, 0, 0], [1, 0, 0, 1], [1, 1, 0, 0], [0, 0, 1, 1]], np.int8)
+    rng = np.random.default_rng(1)
+    greedy = select_actions(q, obs, mask, 0.0, rng)
+    assert all(mask[i, a] for i, a in enumerate(greedy))
+    explored = np.array([select_actions(q, obs, mask, 1.0, rng) for _ in range(200)])
+    assert all(mask[i, a] for row in explored for i, a in enumerate(row))
+    assert len({tuple(row) for row in explored}) > 20  # agents explore independently
+
+
+def _config(tmp_path, episodes, name="ckpt.pt", **dqn):
+    return TrainConfig(
+        net="single",
+        demand="P1",
+        episodes=episodes,
+        seed=3,
+        env_options=dict(TINY_ENV),
+        dqn=DQNConfig(**{**TINY_DQN, **dqn}),
+        checkpoint=tmp_path / name,
+    )
+
+
+def test_truncation_keeps_bootstrapping(tmp_path):
+    agent = train(_config(tmp_path, 1))
+    stored = len(agent.buffer) // agent.buffer.n_agents
+    assert stored == agent.decisions  # every decision stored, including the truncated last one
+    assert not agent.buffer.terminated[:stored].any()
+    assert agent.log[0]["seconds"] == 100
+
+
+def test_checkpoint_resume_is_identical_to_uninterrupted_training(tmp_path):
+    straight = train(_config(tmp_path, 3, "straight.pt"))
+    train(_config(tmp_path, 2, "resumed.pt"))
+    resumed = train(_config(tmp_path, 3, "resumed.pt"))
+    for a, b in zip(straight.q.state_dict().values(), resumed.q.state_dict().values(), strict=True):
+        assert torch.equal(a, b)
+    strip = lambda row: {k: v for k, v in row.items() if k not in ("wall_s", "sim_seconds_per_s")}  # noqa: E731
+    assert [strip(r) for r in straight.log] == [strip(r) for r in resumed.log]
+
+    loaded = agent_from_checkpoint(tmp_path / "straight.pt")
+    obs = np.random.default_rng(0).random((1, 12)).astype(np.float32) * 5
+    mask = np.ones((1, 8), np.int8)
+    assert loaded.act(obs, mask).tolist() == straight.act(obs, mask).tolist()  # same RNG state too
+    assert loaded.decisions == straight.decisions and loaded.episode == 3
+
+
+def test_dqn_controller_runs_under_the_evaluation_loop(tmp_path, make_env):
+    train(_config(tmp_path, 1))
+    controller = make_controller("rl", controller="dqn", checkpoint=str(tmp_path / "ckpt.pt"))
+    assert isinstance(controller, DQNController)
+    env = make_env(horizon=200)
+    metrics = run_episode(env, controller, seed=4)
+    assert metrics["seconds"] == 200
+
+
+def test_bad_checkpoint_is_named(tmp_path):
+    bad = tmp_path / "junk.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match=r"junk\.pt is not a marl_tsc checkpoint"):
+        DQNController(bad)
+    with pytest.raises(FileNotFoundError, match=r"missing\.pt"):
+        DQNController(tmp_path / "missing.pt")
