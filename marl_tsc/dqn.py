@@ -25,6 +25,7 @@ Choices the paper leaves open (its Fig. 3 is not available):
 from __future__ import annotations
 
 import copy
+import json
 import math
 import os
 import random
@@ -275,6 +276,9 @@ class TrainConfig:
         env_options: options of :class:`marl_tsc.env.TrafficSignalEnv` (delta, horizon, ...).
         dqn: the learner's hyper-parameters.
         checkpoint: file written (atomically) after every episode; training resumes from it.
+        tensorboard: folder for TensorBoard scalars (queue, wait, return, loss, epsilon, SUMO
+            seconds per wall second) and the resolved config; None: none written.
+        progress: show a progress bar of episodes (``progress_position`` stacks several).
     """
 
     net: str = "single"
@@ -284,6 +288,9 @@ class TrainConfig:
     env_options: dict = field(default_factory=dict)
     dqn: DQNConfig = field(default_factory=DQNConfig)
     checkpoint: Path | None = None
+    tensorboard: Path | None = None
+    progress: bool = False
+    progress_position: int = 0
 
 
 COUNTERS = ("decisions", "updates", "sim_seconds", "last_target_update", "episode")
@@ -412,6 +419,8 @@ def train(
             )
         agent.load_state_dict(state)
 
+    writer = _tensorboard(config)
+    bar = _progress_bar(config, agent.episode)
     try:
         while agent.episode < config.episodes:
             row = run_training_episode(env, agent, training_seed(config.seed, agent.episode))
@@ -419,11 +428,53 @@ def train(
             agent.log.append(row)
             if config.checkpoint is not None:
                 save_checkpoint(agent, config.checkpoint, {"train": _plain(config)})
+            if writer is not None:
+                for key in (
+                    "avg_queue",
+                    "avg_wait",
+                    "time_loss",
+                    "return",
+                    "loss",
+                    "epsilon",
+                    "sim_seconds_per_s",
+                ):
+                    writer.add_scalar(f"train/{key}", row[key], row["episode"])
+                writer.flush()
+            bar.update(1)
+            bar.set_postfix(queue=f"{row['avg_queue']:.2f}", eps=f"{row['epsilon']:.2f}")
             if on_episode is not None:
                 on_episode(row)
     finally:
+        bar.close()
+        if writer is not None:
+            writer.close()
         env.close()
     return agent
+
+
+def _tensorboard(config: TrainConfig) -> Any:
+    if config.tensorboard is None:
+        return None
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(log_dir=str(config.tensorboard))
+    writer.add_text("config", "```\n" + json.dumps(_plain(config), indent=2, default=str) + "\n```")
+    return writer
+
+
+def _progress_bar(config: TrainConfig, done: int) -> Any:
+    from tqdm import tqdm
+
+    label = f"train {config.net}/{config.demand}"
+    return tqdm(
+        total=config.episodes,
+        initial=done,
+        desc=label,
+        unit="ep",
+        disable=not config.progress,
+        position=config.progress_position,
+        leave=True,
+    )
 
 
 def run_training_episode(env: Any, agent: Agent, sumo_seed: int) -> dict[str, float]:
@@ -478,5 +529,6 @@ def run_training_episode(env: Any, agent: Agent, sumo_seed: int) -> dict[str, fl
 
 def _plain(config: TrainConfig) -> dict[str, Any]:
     data = asdict(config)
-    data["checkpoint"] = str(config.checkpoint) if config.checkpoint else None
+    for key in ("checkpoint", "tensorboard"):
+        data[key] = str(data[key]) if data[key] else None
     return data

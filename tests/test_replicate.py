@@ -1,0 +1,58 @@
+"""The replication command end to end in quick mode, and presets."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from marl_tsc import replicate as rep
+from marl_tsc.presets import load_preset
+
+
+def test_quick_replication_writes_every_artefact(tmp_path):
+    assert rep.main(["--quick", "--out", str(tmp_path), "--no-progress", "--workers", "2"]) == 0
+    for name in (
+        "report.md",
+        "results.json",
+        "table4.csv",
+        "fig4_training.png",
+        "fig5_avg_queue.png",
+        "fig5_avg_wait.png",
+        "fig5_improvement.csv",
+        "models/P1.pt",
+        "models/P3.pt",
+        "training/P2.csv",
+        "eval/episodes.csv",
+    ):
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert any((tmp_path / "tensorboard" / "P1").iterdir())
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert len(results["table4"]) == 12
+    report = (tmp_path / "report.md").read_text()
+    # the report's numbers are the measured ones
+    cell = next(r for r in results["table4"] if (r["train"], r["test"]) == ("P2", "P3"))
+    assert f"{cell['avg_queue']:.2f} (±{cell['avg_queue_ci95']:.2f})" in report
+    assert "0.72 / 9.35" in report  # the paper's own Table IV beside ours
+    assert "27-73%" in report and "42-79%" in report
+
+
+def test_paper_preset_is_table_ii():
+    preset = load_preset("paper")
+    d = preset.dqn
+    assert (d.optimizer, d.learning_rate, d.momentum) == ("sgd", 0.01, 0.9)
+    assert (d.buffer_size, d.batch_size, d.gamma) == (10_000, 128, 0.999)
+    assert (d.eps_start, d.eps_end, d.target_update_seconds) == (0.9, 0.05, 1800)
+    assert preset.episodes == 200 and preset.env["delta"] == 10 and preset.env["yellow"] == 3
+
+
+def test_bad_presets_are_named(tmp_path):
+    with pytest.raises(ValueError, match=r"unknown preset 'fast'.*'paper'"):
+        load_preset("fast")
+    bad = tmp_path / "mine.toml"
+    bad.write_text("[dqn]\nlearning_rat = 0.1\n")
+    with pytest.raises(ValueError, match=r"mine.toml: unknown key\(s\) \['learning_rat'\] in \[dqn\]"):
+        load_preset(bad)
+    bad.write_text("[dqn]\noptimizer = 'rmsprop'\n")
+    with pytest.raises(ValueError, match="optimizer must be 'sgd' or 'adam'"):
+        load_preset(bad)
