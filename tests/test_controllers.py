@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from generators.demand import Flow, write_routes
-from marl_tsc.controllers import CONTROLLERS, ControllerError, make_controller
+from marl_tsc.controllers import BASELINES, ControllerError, make_controller
 from marl_tsc.controllers.programs import RING, FixedTime, webster_splits
 from marl_tsc.evaluate import run_episode
 from marl_tsc.scenario import resolve
@@ -25,7 +25,7 @@ def _env_for(name, make_env, demand="P1", route_files=None, **options):
     return env, controller
 
 
-@pytest.mark.parametrize("name", list(CONTROLLERS))
+@pytest.mark.parametrize("name", list(BASELINES))
 def test_every_controller_runs_an_episode(name, make_env):
     env, controller = _env_for(name, make_env, horizon=300)
     metrics = run_episode(env, controller, seed=2)
