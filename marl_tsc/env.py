@@ -18,7 +18,7 @@ from marl_tsc.metrics import EpisodeMetrics
 from marl_tsc.observations import OBSERVATIONS
 from marl_tsc.rewards import REWARDS
 from marl_tsc.signal import PhaseMachine, paper_phases
-from marl_tsc.sim import SimConfig, Simulation, StepReading
+from marl_tsc.sim import LaneReading, SimConfig, Simulation
 from marl_tsc.state import AgentLayout, TrafficState
 from marl_tsc.topology import read_network
 
@@ -194,6 +194,7 @@ class TrafficSignalEnv(ParallelEnv):
             a: (np.arange(self.layout.max_actions) < n).astype(np.int8)
             for a, n in zip(self.possible_agents, self.layout.n_actions, strict=True)
         }
+        self._queue_edges, self._queue_lanes = _queue_groups(self.network, self.layout)
         self.agents: list[str] = []
         self._base_seed = int(seed)
         self._resets = 0
@@ -201,7 +202,7 @@ class TrafficSignalEnv(ParallelEnv):
         self._sim: Simulation | None = None
         self._machines: dict[str, PhaseMachine] = {}
         self._state: TrafficState | None = None
-        self._reading: StepReading | None = None
+        self._reading: LaneReading | None = None
         self._metrics: EpisodeMetrics | None = None
 
     # -- PettingZoo API ----------------------------------------------------------------------
@@ -224,6 +225,8 @@ class TrafficSignalEnv(ParallelEnv):
             route_files=self.scenario.route_files,
             seed=self.episode_seed,
             lanes=self.layout.lanes,
+            queue_edges=self._queue_edges,
+            queue_lanes=self._queue_lanes,
             time_to_teleport=self.options.time_to_teleport,
             extra_args=self.options.sumo_args,
             additional_files=tuple(Path(f) for f in self.options.additional_files),
@@ -239,7 +242,7 @@ class TrafficSignalEnv(ParallelEnv):
                 self._sim.set_program(agent, self.options.sumo_program)
         self._begin = self._sim.time()
         self._metrics = EpisodeMetrics(n_lanes=self.layout.n_incoming)
-        self._reading = self._sim.read()
+        self._reading = self._sim.read_lanes()
         self.agents = list(self.possible_agents)
         self._state = self._snapshot()
         observations = self._observations(self._state)
@@ -272,6 +275,7 @@ class TrafficSignalEnv(ParallelEnv):
         return self._finish_step()
 
     def _finish_step(self) -> tuple[dict, dict, dict, dict, dict]:
+        self._reading = self._sim.read_lanes()
         previous, self._state = self._state, self._snapshot()
         observations = self._observations(self._state)
         reward_values = self._reward(previous, self._state)
@@ -308,7 +312,7 @@ class TrafficSignalEnv(ParallelEnv):
         return self._metrics.summary(time_loss)
 
     @property
-    def reading(self) -> StepReading:
+    def reading(self) -> LaneReading:
         """The simulator's last per-second read: halting and vehicles on every watched lane, in
         ``layout.lanes`` order (incoming lanes first, then outgoing lanes)."""
         if self._reading is None:
@@ -346,15 +350,15 @@ class TrafficSignalEnv(ParallelEnv):
         return chosen
 
     def _advance(self, seconds: int, in_yellow: list[bool]) -> None:
+        """Simulate up to ``seconds`` (never past the horizon), counting metrics every second."""
         end = self._begin + self.options.horizon
-        for _ in range(seconds):
-            if self._sim.time() >= end:
-                break
-            self._reading = self._sim.step()
-            self._metrics.add(self._reading)
-            for machine, yellow in zip(self._machines.values(), in_yellow, strict=True):
-                if not yellow:
-                    machine.tick(1.0)
+        now = self._sim.time()
+        steps = max(0, min(seconds, round(end - now)))
+        for _ in range(steps):
+            self._metrics.add(self._sim.step())
+        for machine, yellow in zip(self._machines.values(), in_yellow, strict=True):
+            if not yellow:
+                machine.tick(float(steps))
 
     def _snapshot(self) -> TrafficState:
         machines = self._machines.values()
@@ -392,6 +396,22 @@ class TrafficSignalEnv(ParallelEnv):
     def __del__(self) -> None:
         with contextlib.suppress(Exception):  # never raise from a finaliser
             self._close_sim()
+
+
+def _queue_groups(network: Any, layout: AgentLayout) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """Split the incoming lanes into whole edges (summed per edge by SUMO: one read per edge and
+    second) and the remaining single lanes of edges that are only partly incoming."""
+    incoming = set(layout.lanes[: layout.n_incoming])
+    lanes_of: dict[str, list[str]] = {}
+    for lane in network.lanes.values():
+        lanes_of.setdefault(lane.edge, []).append(lane.id)
+    edges, singles = [], []
+    for edge in dict.fromkeys(network.lanes[lane].edge for lane in layout.lanes[: layout.n_incoming]):
+        if all(lane in incoming for lane in lanes_of[edge]):
+            edges.append(edge)
+        else:
+            singles += [lane for lane in lanes_of[edge] if lane in incoming]
+    return tuple(edges), tuple(singles)
 
 
 def parallel_env(

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from marl_tsc.sim import StepReading
+from marl_tsc.sim import StepCounts
 
 
 @dataclass
@@ -29,8 +29,8 @@ class EpisodeMetrics:
     """Accumulates one episode's totals; :meth:`summary` turns them into the metrics above.
 
     Args:
-        n_lanes: number of incoming lanes the queue is averaged over; they are the first
-            ``n_lanes`` entries of every reading.
+        n_lanes: number of incoming lanes the queue is averaged over (the lanes whose halting
+            vehicles :attr:`marl_tsc.sim.StepCounts.queue` sums).
     """
 
     n_lanes: int
@@ -42,9 +42,9 @@ class EpisodeMetrics:
     collisions: int = 0
     final_queue: float = 0.0
 
-    def add(self, reading: StepReading) -> None:
+    def add(self, reading: StepCounts) -> None:
         """Count one simulated second."""
-        queue = float(reading.halting[: self.n_lanes].sum())
+        queue = float(reading.queue)
         self.seconds += 1
         self.halting_vehicle_seconds += queue
         self.departed += reading.departed

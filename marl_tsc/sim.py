@@ -5,7 +5,9 @@ and silently replaces a running one when started again, so :meth:`Simulation.sta
 while any simulation is live in this process (:class:`SimulationAlreadyRunning`). Parallel
 simulations are separate processes, never threads.
 
-Per-step reads go through subscriptions and come back as numpy arrays in a fixed lane order.
+Every simulated second is read through subscriptions (:meth:`Simulation.step`: totals per edge,
+one value per incoming edge); per-lane arrays are read only at decision steps
+(:meth:`Simulation.read_lanes`), in a fixed lane order.
 Nothing happens at import time: libsumo is imported, and SUMO_HOME resolved, on the first start.
 """
 
@@ -19,7 +21,6 @@ from types import ModuleType
 import numpy as np
 
 # libsumo variable ids (libsumo.constants); fixed by the TraCI protocol.
-LAST_STEP_VEHICLE_NUMBER = 0x10
 LAST_STEP_VEHICLE_HALTING_NUMBER = 0x14
 VAR_DEPARTED_VEHICLES_NUMBER = 0x73
 VAR_TELEPORT_STARTING_VEHICLES_NUMBER = 0x75
@@ -69,13 +70,13 @@ _live: Simulation | None = None
 
 
 @dataclass(frozen=True)
-class StepReading:
-    """What one simulation second produced.
+class StepCounts:
+    """What one simulated second produced: the totals the episode metrics need.
 
     Attributes:
         time: simulation time after the step, in seconds.
-        halting: vehicles with speed <= 0.1 m/s on each watched lane, shape (n_lanes,), int.
-        vehicles: vehicles on each watched lane, shape (n_lanes,), int.
+        queue: halting vehicles (speed <= 0.1 m/s) summed over the queue lanes
+            (``SimConfig.queue_edges`` and ``queue_lanes``).
         loaded: vehicles loaded (scheduled to depart) during the step.
         departed: vehicles inserted into the network during the step.
         arrived: vehicles that reached their destination during the step.
@@ -84,13 +85,27 @@ class StepReading:
     """
 
     time: float
-    halting: np.ndarray
-    vehicles: np.ndarray
+    queue: int
     loaded: int
     departed: int
     arrived: int
     teleports: int
     collisions: int
+
+
+@dataclass(frozen=True)
+class LaneReading:
+    """Per-lane state at a decision step, lanes in ``SimConfig.lanes`` order.
+
+    Attributes:
+        time: simulation time in seconds.
+        halting: halting vehicles (speed <= 0.1 m/s) per lane, shape (n_lanes,), int64.
+        vehicles: vehicles per lane, shape (n_lanes,), int64.
+    """
+
+    time: float
+    halting: np.ndarray
+    vehicles: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -101,7 +116,10 @@ class SimConfig:
         net_file: the ``.net.xml``.
         route_files: ``.rou.xml`` files.
         seed: SUMO's ``--seed``: fixes every random draw of the simulation, arrivals included.
-        lanes: lane ids read every step, in the order of :class:`StepReading` arrays.
+        lanes: lane ids read at decision steps, in the order of :class:`LaneReading` arrays.
+        queue_edges: edges whose halting vehicles are summed every second (all their lanes count).
+        queue_lanes: further single lanes summed every second. Summing per edge where it can is
+            what keeps the per-second read cheap: one value per edge instead of per lane.
         begin: simulation start time in seconds.
         time_to_teleport: seconds a vehicle may stand before SUMO teleports it; -1 never.
         additional_files: ``.add.xml`` files (detectors, signal programs).
@@ -112,6 +130,8 @@ class SimConfig:
     route_files: tuple[Path, ...]
     seed: int
     lanes: tuple[str, ...]
+    queue_edges: tuple[str, ...] = ()
+    queue_lanes: tuple[str, ...] = ()
     begin: float = 0.0
     time_to_teleport: float = -1
     additional_files: tuple[Path, ...] = ()
@@ -168,8 +188,10 @@ class Simulation:
         _live = self
         self._sumo = libsumo
         try:
-            for lane in self.config.lanes:
-                libsumo.lane.subscribe(lane, (LAST_STEP_VEHICLE_HALTING_NUMBER, LAST_STEP_VEHICLE_NUMBER))
+            for edge in self.config.queue_edges:
+                libsumo.edge.subscribe(edge, (LAST_STEP_VEHICLE_HALTING_NUMBER,))
+            for lane in self.config.queue_lanes:
+                libsumo.lane.subscribe(lane, (LAST_STEP_VEHICLE_HALTING_NUMBER,))
             libsumo.simulation.subscribe(SIMULATION_VARIABLES)
         except libsumo.TraCIException as err:
             self.close()
@@ -203,41 +225,45 @@ class Simulation:
         return self._sumo
 
     # -- stepping and reading ----------------------------------------------------------------
-    def step(self) -> StepReading:
-        """Advance one second and read the subscribed values."""
+    def step(self) -> StepCounts:
+        """Advance one second; return the per-second totals (from subscriptions)."""
         sumo = self._api()
         try:
             sumo.simulationStep()
         except sumo.TraCIException as err:
             raise SimulationError(f"SUMO failed during a step: {err}") from err
-        return self.read()
+        return self.counts()
 
-    def read(self) -> StepReading:
-        """The subscribed values of the last step (lanes in ``config.lanes`` order)."""
+    def counts(self) -> StepCounts:
+        """The per-second totals of the last step."""
         sumo = self._api()
-        lane_results = sumo.lane.getAllSubscriptionResults()
+        queue = 0
+        if self.config.queue_edges:
+            queue += sum(
+                v[LAST_STEP_VEHICLE_HALTING_NUMBER] for v in sumo.edge.getAllSubscriptionResults().values()
+            )
+        if self.config.queue_lanes:
+            queue += sum(
+                v[LAST_STEP_VEHICLE_HALTING_NUMBER] for v in sumo.lane.getAllSubscriptionResults().values()
+            )
         sim = sumo.simulation.getSubscriptionResults()
-        lanes = self.config.lanes
-        halting = np.fromiter(
-            (lane_results[lane][LAST_STEP_VEHICLE_HALTING_NUMBER] for lane in lanes),
-            dtype=np.int64,
-            count=len(lanes),
-        )
-        vehicles = np.fromiter(
-            (lane_results[lane][LAST_STEP_VEHICLE_NUMBER] for lane in lanes),
-            dtype=np.int64,
-            count=len(lanes),
-        )
-        return StepReading(
+        return StepCounts(
             time=float(sumo.simulation.getTime()),
-            halting=halting,
-            vehicles=vehicles,
+            queue=int(queue),
             loaded=int(sim.get(VAR_LOADED_VEHICLES_NUMBER, 0)),
             departed=int(sim.get(VAR_DEPARTED_VEHICLES_NUMBER, 0)),
             arrived=int(sim.get(VAR_ARRIVED_VEHICLES_NUMBER, 0)),
             teleports=int(sim.get(VAR_TELEPORT_STARTING_VEHICLES_NUMBER, 0)),
             collisions=int(sim.get(VAR_COLLIDING_VEHICLES_NUMBER, 0)),
         )
+
+    def read_lanes(self) -> LaneReading:
+        """Halting and vehicle counts of every lane in ``config.lanes`` (at decision steps)."""
+        lane = self._api().lane
+        lanes = self.config.lanes
+        halting = np.fromiter(map(lane.getLastStepHaltingNumber, lanes), dtype=np.int64, count=len(lanes))
+        vehicles = np.fromiter(map(lane.getLastStepVehicleNumber, lanes), dtype=np.int64, count=len(lanes))
+        return LaneReading(time=self.time(), halting=halting, vehicles=vehicles)
 
     def time(self) -> float:
         """Current simulation time in seconds."""

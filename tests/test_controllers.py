@@ -12,7 +12,7 @@ from marl_tsc.controllers import BASELINES, ControllerError, make_controller
 from marl_tsc.controllers.programs import RING, FixedTime, webster_splits
 from marl_tsc.evaluate import run_episode
 from marl_tsc.scenario import resolve
-from marl_tsc.sim import Simulation, StepReading
+from marl_tsc.sim import LaneReading, Simulation
 from marl_tsc.topology import read_network
 from tests.conftest import SINGLE
 
@@ -86,7 +86,7 @@ def test_sumo_programs_switch_and_starve_an_empty_approach(name, make_env, monke
 
 def _probe(env, vehicles, halting, phase=0):
     n = len(env.layout.lanes)
-    reading = StepReading(0.0, np.asarray(halting, int), np.asarray(vehicles, int), 0, 0, 0, 0, 0)
+    reading = LaneReading(0.0, np.asarray(halting, int), np.asarray(vehicles, int))
     probe = SimpleNamespace(
         layout=env.layout,
         phases=env.phases,

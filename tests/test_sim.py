@@ -15,22 +15,34 @@ from tests.conftest import ROOT, SINGLE
 LANES = tuple(f"{a}-C_{i}" for a in "NESW" for i in range(3))
 
 
-def _config(seed=0):
-    return SimConfig(SINGLE / "single.net.xml", (SINGLE / "P1.rou.xml",), seed=seed, lanes=LANES)
+def _config(seed=0, **kwargs):
+    return SimConfig(SINGLE / "single.net.xml", (SINGLE / "P1.rou.xml",), seed=seed, lanes=LANES, **kwargs)
 
 
-def test_subscription_reads_equal_direct_queries():
-    with Simulation(_config()) as sim:
-        for _ in range(300):
-            reading = sim.step()
+@pytest.mark.parametrize(
+    "groups",
+    [
+        {"queue_edges": ("N-C", "E-C", "S-C", "W-C")},
+        {"queue_edges": ("N-C", "E-C"), "queue_lanes": tuple(f"{a}-C_{i}" for a in "SW" for i in range(3))},
+    ],
+)
+def test_subscription_reads_equal_direct_queries(groups):
+    with Simulation(_config(**groups)) as sim:
+        busy = 0
+        for _ in range(400):
+            counts = sim.step()
             api = sim.api
             halting = [api.lane.getLastStepHaltingNumber(lane) for lane in LANES]
             vehicles = [api.lane.getLastStepVehicleNumber(lane) for lane in LANES]
-            assert reading.halting.tolist() == halting
-            assert reading.vehicles.tolist() == vehicles
-            assert reading.departed == api.simulation.getDepartedNumber()
-        assert reading.time == 300.0
-        assert reading.vehicles.sum() > 0
+            assert counts.queue == sum(halting)
+            assert counts.departed == api.simulation.getDepartedNumber()
+            assert counts.arrived == api.simulation.getArrivedNumber()
+            lanes = sim.read_lanes()
+            assert lanes.halting.tolist() == halting
+            assert lanes.vehicles.tolist() == vehicles
+            busy += counts.queue > 0
+        assert counts.time == 400.0 == lanes.time
+        assert busy > 50  # the comparison saw real queues
 
 
 def test_second_simulation_in_a_process_is_refused(make_env):
@@ -74,5 +86,6 @@ def test_sumo_home_comes_from_the_wheel_and_import_starts_nothing():
 
 def test_readings_are_numpy_arrays():
     with Simulation(_config()) as sim:
-        reading = sim.step()
+        sim.step()
+        reading = sim.read_lanes()
         assert isinstance(reading.halting, np.ndarray) and reading.halting.shape == (12,)
