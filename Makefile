@@ -1,4 +1,4 @@
-# Two commands: `make run` (the main job on the paper intersection) and `make test`.
+# Two commands: `make run` (the paper replication on its intersection) and `make test`.
 # Both create .venv when missing and install the project into it.
 PYTHON ?= python3
 VENV ?= .venv
@@ -17,7 +17,7 @@ $(VENV)/.installed: pyproject.toml
 	touch $@
 
 run: setup
-	$(BIN)/python -m marl_tsc.evaluate --net single --demand P1 P2 P3 P4 --runs 10 --out results/baselines
+	$(BIN)/python -m marl_tsc.replicate --out results/paper
 
 test: setup
 	$(BIN)/ruff check .

@@ -46,11 +46,14 @@ class RoadSpec:
             )
 
 
+DEFAULT_ROAD = RoadSpec()
+
+
 def _add_junction(graph: nx.Graph, name: str, x: float, y: float, kind: str) -> None:
     graph.add_node(name, x=float(x), y=float(y), kind=kind)
 
 
-def single(road: RoadSpec = RoadSpec()) -> nx.Graph:
+def single(road: RoadSpec = DEFAULT_ROAD) -> nx.Graph:
     """The paper's intersection (Fig. 1): junction ``C`` with four arms to fringe nodes N, E, S, W."""
     graph = nx.Graph(name="single")
     _add_junction(graph, "C", 0, 0, TRAFFIC_LIGHT)
@@ -61,7 +64,7 @@ def single(road: RoadSpec = RoadSpec()) -> nx.Graph:
     return graph
 
 
-def grid(rows: int, cols: int, road: RoadSpec = RoadSpec()) -> nx.Graph:
+def grid(rows: int, cols: int, road: RoadSpec = DEFAULT_ROAD) -> nx.Graph:
     """``rows`` x ``cols`` signalised junctions ``J{r}_{c}`` (row 0 at the north), one fringe node per
     boundary arm. Rows run east-west, columns north-south; spacing is ``road.length``."""
     if rows < 1 or cols < 1:
@@ -92,7 +95,7 @@ def grid(rows: int, cols: int, road: RoadSpec = RoadSpec()) -> nx.Graph:
     return graph
 
 
-def arterial(n: int, road: RoadSpec = RoadSpec()) -> nx.Graph:
+def arterial(n: int, road: RoadSpec = DEFAULT_ROAD) -> nx.Graph:
     """A corridor of ``n`` signalised junctions along an east-west major road: a 1 x n grid."""
     if n < 1:
         raise ValueError(f"an arterial needs at least 1 junction, got {n}")

@@ -29,25 +29,28 @@ class NetconvertError(RuntimeError):
     """netconvert failed; the message carries netconvert's own output."""
 
 
-def sumo_home() -> Path:
-    """SUMO_HOME from the environment, else the folder of the installed ``eclipse-sumo`` wheel."""
+def netconvert_binary() -> Path:
+    """Path of the netconvert executable: SUMO_HOME/bin, the eclipse-sumo wheel, or PATH.
+
+    (libsumo points SUMO_HOME at its data-only wheel when it is imported first, so SUMO_HOME alone
+    is not enough.)"""
+    candidates = []
     if os.environ.get("SUMO_HOME"):
-        return Path(os.environ["SUMO_HOME"])
+        candidates.append(Path(os.environ["SUMO_HOME"]) / "bin" / "netconvert")
     try:
         import sumo  # the eclipse-sumo wheel
-    except ImportError as err:  # pragma: no cover - depends on the installation
-        raise NetconvertError("SUMO not found: set SUMO_HOME or `pip install eclipse-sumo`") from err
-    return Path(sumo.SUMO_HOME)
 
-
-def netconvert_binary() -> Path:
-    """Path of the netconvert executable of SUMO_HOME (or on PATH)."""
-    candidate = sumo_home() / "bin" / "netconvert"
-    if candidate.exists():
-        return candidate
+        candidates.append(Path(sumo.SUMO_HOME) / "bin" / "netconvert")
+    except ImportError:
+        pass
+    for candidate in candidates:
+        if candidate.exists():
+            return candidate
     found = shutil.which("netconvert")
     if found is None:
-        raise NetconvertError(f"netconvert not found in {candidate.parent} nor on PATH")
+        raise NetconvertError(
+            f"netconvert not found in {[str(c.parent) for c in candidates]} nor on PATH; install eclipse-sumo"
+        )
     return Path(found)
 
 

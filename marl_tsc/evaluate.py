@@ -64,12 +64,21 @@ class EpisodeTask:
     controller_options: dict = field(default_factory=dict, hash=False)
 
 
+_controllers: dict[str, Controller] = {}  # per worker process: built once, reset every episode
+
+
 def episode_task(task: EpisodeTask) -> dict[str, Any]:
-    """Worker entry point: build the controller and env, run one episode, return its row."""
+    """Worker entry point: build the controller and env, run one episode, return its row.
+
+    Controllers are cached per process (a learned one loads its checkpoint once); every episode
+    starts with ``controller.reset(env, seed)``, so nothing carries over between episodes."""
     from marl_tsc.env import TrafficSignalEnv
 
     start = time.perf_counter()
-    controller = make_controller(task.controller, **task.controller_options)
+    key = json.dumps([task.controller, task.controller_options], sort_keys=True, default=str)
+    if key not in _controllers:
+        _controllers[key] = make_controller(task.controller, **task.controller_options)
+    controller = _controllers[key]
     demand = None if task.route_files else task.demand
     route_files = list(task.route_files) or None
     env = TrafficSignalEnv(net=task.net, demand=demand, route_files=route_files, **task.env_options)
@@ -102,7 +111,7 @@ def plan(
     ]
     if unknown:
         raise ControllerError(f"unknown controller(s) {unknown}; expected some of {list(CONTROLLERS)}")
-    named = str(net) in scenarios.NAMED_DEMANDS
+    named = scenarios.is_named(net)
     tasks = []
     for demand in demands:
         # a named network takes demand names; a .net.xml takes route files as its demands

@@ -73,3 +73,82 @@ class QueueObservation(Observation):
 
     def __call__(self, state: TrafficState) -> np.ndarray:
         return state.halting.astype(np.float32, copy=True)
+
+
+@register_observation("queue_id")
+class QueueAndIdObservation(Observation):
+    """Queue lengths plus a one-hot agent id, for a shared network that may treat junctions apart.
+
+    ## Description
+    The ``queue`` observation followed by a one-hot vector of the agent's index in
+    ``env.possible_agents``.
+
+    ## Observation Space
+    ``Box(0, inf, shape=(max_lanes + n_agents,), float32)``: entries ``0 .. max_lanes-1`` as in
+    ``queue`` (vehicles), then ``n_agents`` entries, 1 at the agent's own index, else 0.
+    """
+
+    def space(self) -> spaces.Box:
+        width = self.layout.max_lanes + len(self.layout.agents)
+        return spaces.Box(0.0, np.inf, shape=(width,), dtype=np.float32)
+
+    def __call__(self, state: TrafficState) -> np.ndarray:
+        ids = np.eye(len(self.layout.agents), dtype=np.float32)
+        return np.concatenate([state.halting.astype(np.float32), ids], axis=1)
+
+
+@register_observation("queue_neighbours")
+class QueueAndNeighboursObservation(Observation):
+    """Queue lengths plus the total queue of each upstream neighbour junction.
+
+    ## Description
+    The ``queue`` observation followed by, for each compass side N, E, S, W, the total number of
+    halting vehicles on the incoming lanes of the signalised junction that feeds this one from
+    that side (0 where the side has no signalised neighbour, e.g. at the network's edge).
+
+    ## Observation Space
+    ``Box(0, inf, shape=(max_lanes + 4,), float32)``; units: vehicles.
+
+    | index            | meaning                                   |
+    |------------------|-------------------------------------------|
+    | 0 .. max_lanes-1 | halting vehicles per own incoming lane    |
+    | max_lanes + 0..3 | total halting at the N, E, S, W neighbour |
+    """
+
+    def space(self) -> spaces.Box:
+        return spaces.Box(0.0, np.inf, shape=(self.layout.max_lanes + 4,), dtype=np.float32)
+
+    def __call__(self, state: TrafficState) -> np.ndarray:
+        totals = state.total_halting.astype(np.float32)
+        neighbours = self.layout.neighbours
+        upstream = np.where(neighbours >= 0, totals[np.maximum(neighbours, 0)], 0.0).astype(np.float32)
+        return np.concatenate([state.halting.astype(np.float32), upstream], axis=1)
+
+
+@register_observation("queue_phase")
+class QueueAndPhaseObservation(Observation):
+    """Queue lengths plus the current phase (one-hot) and the time it has been green.
+
+    ## Description
+    The ``queue`` observation followed by a one-hot vector of the agent's current green phase
+    and the seconds since that green began, divided by 60. Without the phase an agent cannot
+    tell which action extends (no yellow) and which changes (3 s of yellow, lost time).
+
+    ## Observation Space
+    ``Box(0, inf, shape=(max_lanes + max_actions + 1,), float32)``.
+
+    | index                         | meaning                              | unit     |
+    |-------------------------------|--------------------------------------|----------|
+    | 0 .. max_lanes-1              | halting vehicles per incoming lane   | vehicles |
+    | max_lanes .. +max_actions-1   | 1 for the current phase, else 0      | -        |
+    | last                          | time in the current green / 60       | minutes  |
+    """
+
+    def space(self) -> spaces.Box:
+        width = self.layout.max_lanes + self.layout.max_actions + 1
+        return spaces.Box(0.0, np.inf, shape=(width,), dtype=np.float32)
+
+    def __call__(self, state: TrafficState) -> np.ndarray:
+        phase = np.eye(self.layout.max_actions, dtype=np.float32)[state.phase]
+        minutes = (state.time_in_phase / 60.0).astype(np.float32)[:, None]
+        return np.concatenate([state.halting.astype(np.float32), phase, minutes], axis=1)

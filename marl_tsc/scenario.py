@@ -2,9 +2,11 @@
 
 Named scenarios live in the repository's ``networks/`` folder (``$MARL_TSC_NETWORKS`` overrides):
 
-| net        | demands          | files                                              |
-|------------|------------------|----------------------------------------------------|
-| ``single`` | ``P1`` .. ``P4`` | ``networks/single/single.net.xml``, ``P{k}.rou.xml`` |
+| net             | demands          | files                                                  |
+|-----------------|------------------|--------------------------------------------------------|
+| ``single``      | ``P1`` .. ``P4`` | ``networks/single/single.net.xml``, ``P{k}.rou.xml``   |
+| ``arterialN``   | ``P1`` .. ``P4`` | generated and cached (:mod:`generators.named`)          |
+| ``gridRxC``     | ``P1`` .. ``P4`` | generated and cached (:mod:`generators.named`)          |
 
 Any other network is given as a path to its ``.net.xml`` with ``route_files``.
 """
@@ -16,9 +18,11 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
+from generators import named
 from marl_tsc.topology import Network, NetworkFileError
 
-NAMED_DEMANDS = {"single": ("P1", "P2", "P3", "P4")}
+PATTERNS = ("P1", "P2", "P3", "P4")
+NAMED_DEMANDS = {"single": PATTERNS}  # shipped in networks/
 
 
 def networks_dir() -> Path:
@@ -42,6 +46,11 @@ class Scenario:
     route_files: tuple[Path, ...]
 
 
+def is_named(net: str | os.PathLike) -> bool:
+    """True for a network given by name (its demands are pattern names), False for a file."""
+    return str(net) in NAMED_DEMANDS or named.is_named(str(net))
+
+
 def resolve(
     net: str | os.PathLike, demand: str | None = None, route_files: tuple | list | None = None
 ) -> Scenario:
@@ -61,12 +70,23 @@ def resolve(
                 raise ValueError(f"unknown demand {demand!r} for net {name!r}; expected one of {list(valid)}")
             routes = (networks_dir() / name / f"{demand}.rou.xml",)
         scenario = Scenario(f"{name}/{demand}", networks_dir() / name / f"{name}.net.xml", routes)
+    elif named.is_named(str(net)):
+        name = str(net)
+        named.layout(name)  # a malformed name fails here, naming the accepted forms
+        if not routes:
+            if demand not in PATTERNS:
+                raise ValueError(
+                    f"unknown demand {demand!r} for net {name!r}; expected one of {list(PATTERNS)}"
+                )
+            net_file, route_file = named.cached_scenario(name, demand)
+            routes = (route_file,)
+        else:
+            net_file, _ = named.cached_scenario(name, PATTERNS[0])
+        scenario = Scenario(f"{name}/{demand}", net_file, routes)
     else:
         path = Path(net)
         if path.suffix != ".xml" and not path.exists():
-            raise ValueError(
-                f"unknown net {str(net)!r}; expected one of {sorted(NAMED_DEMANDS)} or a path to a .net.xml"
-            )
+            raise ValueError(f"unknown net {str(net)!r}; expected {named.ACCEPTED}, or a path to a .net.xml")
         if not routes:
             raise ValueError(f"net {str(net)!r} is a file: give its demand as route_files=[...]")
         scenario = Scenario(path.name.removesuffix(".net.xml"), path, routes)

@@ -25,6 +25,9 @@ class AgentLayout:
             incoming lane (padding entries point at lane 0 and are masked out).
         lane_mask: shape (n_agents, max_lanes), bool; True where the entry is a real lane.
         n_actions: shape (n_agents,); number of selectable phases per agent.
+        n_incoming: the first ``n_incoming`` watched lanes are incoming lanes.
+        neighbours: shape (n_agents, 4), int; for each compass side N, E, S, W the index of the
+            agent whose junction feeds this one from that side, -1 where none does.
     """
 
     agents: tuple[str, ...]
@@ -33,6 +36,7 @@ class AgentLayout:
     lane_mask: np.ndarray
     n_actions: np.ndarray
     n_incoming: int
+    neighbours: np.ndarray
 
     @classmethod
     def build(cls, network: Network, agents: tuple[str, ...], n_actions: list[int]) -> AgentLayout:
@@ -49,7 +53,15 @@ class AgentLayout:
         for row, agent_lanes in enumerate(per_agent):
             index[row, : len(agent_lanes)] = [position[lane] for lane in agent_lanes]
             mask[row, : len(agent_lanes)] = True
-        return cls(agents, lanes, index, mask, np.asarray(n_actions, dtype=np.int64), len(incoming))
+        neighbours = np.full((len(agents), 4), -1, dtype=np.int64)
+        row_of = {agent: row for row, agent in enumerate(agents)}
+        for row, agent in enumerate(agents):
+            for link in network.junctions[agent].links:
+                upstream = network.edges[link.from_edge][0]
+                if upstream in row_of:
+                    neighbours[row, "NESW".index(link.approach)] = row_of[upstream]
+        actions = np.asarray(n_actions, dtype=np.int64)
+        return cls(agents, lanes, index, mask, actions, len(incoming), neighbours)
 
     @property
     def max_lanes(self) -> int:

@@ -95,12 +95,14 @@ class Network:
         junctions: signalised junctions by traffic light id, sorted by id.
         lanes: every non-internal lane by id.
         edges: every non-internal edge id -> (from node, to node).
+        nodes: every junction id -> (x, y) position in metres.
     """
 
     path: Path
     junctions: dict[str, SignalJunction]
     lanes: dict[str, Lane]
     edges: dict[str, tuple[str, str]]
+    nodes: dict[str, tuple[float, float]]
 
     @cached_property
     def incoming_lanes(self) -> tuple[str, ...]:
@@ -193,7 +195,7 @@ def read_network(path: Path | str) -> Network:
         junctions[tls] = _signal_junction(
             path, tls, controlled[tls], programs[tls], nodes, edges, requests, via_next
         )
-    return Network(path=path, junctions=junctions, lanes=lanes, edges=edges)
+    return Network(path=path, junctions=junctions, lanes=lanes, edges=edges, nodes=nodes)
 
 
 def _signal_junction(

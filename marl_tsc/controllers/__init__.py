@@ -3,6 +3,7 @@
 | name           | what                                                        | who runs the lights |
 |----------------|-------------------------------------------------------------|---------------------|
 | ``fixed``      | Webster cycle, greens proportional to demand (paper IV-D)   | SUMO static program |
+| ``green_wave`` | fixed-time, common cycle, offsets for an E-W green wave     | SUMO static program |
 | ``actuated``   | gap-based, max-gap 5 s (paper IV-D)                         | SUMO actuated       |
 | ``delay_based``| time-loss-based, minTimeloss 1 s (paper IV-D)               | SUMO delay_based    |
 | ``max_pressure``| Varaiya's max-pressure over the 8 phases                   | the env             |
@@ -18,13 +19,14 @@ from typing import Any
 
 from marl_tsc.controllers.base import Controller, ControllerError
 from marl_tsc.controllers.learned import DQNController
-from marl_tsc.controllers.programs import Actuated, DelayBased, FixedTime
+from marl_tsc.controllers.programs import Actuated, DelayBased, FixedTime, GreenWave
 from marl_tsc.controllers.rules import LongestQueueFirst, MaxPressure, RandomController
 
 CONTROLLERS: dict[str, type[Controller]] = {
     cls.name: cls
     for cls in (
         FixedTime,
+        GreenWave,
         Actuated,
         DelayBased,
         MaxPressure,

@@ -29,6 +29,7 @@ class DQNController(Controller):
             raise ControllerError(
                 "controller 'dqn' needs a checkpoint (e.g. --set dqn.checkpoint='\"m.pt\"')"
             )
+        torch.set_num_threads(1)  # one small forward pass per decision: threads only add overhead
         state = load_checkpoint(Path(checkpoint))
         shape, config = state["shape"], state["config"]
         self.checkpoint = Path(checkpoint)

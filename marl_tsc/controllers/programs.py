@@ -59,19 +59,22 @@ def write_program(
     greens: dict[str, list[tuple[float, float, float]]],
     yellow: int,
     params: dict[str, str],
+    offsets: dict[str, float] | None = None,
 ) -> Path:
     """Write one ``<tlLogic>`` per junction into an additional file and return its path.
 
     ``greens[tls]`` holds (duration, minDur, maxDur) in seconds for each :data:`RING` phase. The
     file lives in a cache folder named by its content hash and is written atomically, so
-    parallel workers can share it.
+    parallel workers can share it. ``offsets[tls]`` (s) delays that light's program start.
     """
     root = ET.Element("additional")
     for tls, timings in greens.items():
         junction = network.junctions[tls]
         phases = ring_phases(junction)
         logic = ET.SubElement(
-            root, "tlLogic", {"id": tls, "type": kind, "programID": PROGRAM_ID, "offset": "0"}
+            root,
+            "tlLogic",
+            {"id": tls, "type": kind, "programID": PROGRAM_ID, "offset": f"{(offsets or {}).get(tls, 0):g}"},
         )
         for key, value in params.items():
             ET.SubElement(logic, "param", {"key": key, "value": value})
@@ -174,6 +177,54 @@ class FixedTime(HoldController):
         greens = {tls: [(g, g, g) for g in plan["greens"]] for tls, plan in plans.items()}
         path = write_program(network, "static", greens, self.yellow, {})
         return {"sumo_program": PROGRAM_ID, "additional_files": (str(path),)}
+
+
+class GreenWave(FixedTime):
+    """Coordinated fixed-time control for arterials and grids: a green wave along the E-W road.
+
+    Every junction runs the same cycle (the longest of their Webster cycles) with greens split in
+    proportion to its own flow ratios. Junction k of a row has its EW_through green start
+    ``x_k / v`` seconds after the westmost junction of that row (``x_k``: distance in metres,
+    ``v``: the speed limit of the road), so eastbound vehicles driving at the limit meet greens.
+
+    Args:
+        as :class:`FixedTime`.
+    """
+
+    name = "green_wave"
+
+    def plan(self, network: Network, route_files: tuple) -> dict[str, dict[str, Any]]:
+        plans = super().plan(network, route_files)
+        cycle = max(plan["cycle"] for plan in plans.values())
+        for plan in plans.values():
+            _, plan["greens"] = webster_splits(
+                plan["flow_ratios"], self.yellow, self.min_green, (cycle, cycle)
+            )
+            plan["cycle"] = cycle
+        start = RING.index("EW_through")
+        for tls, plan in plans.items():
+            x, y, speed = _position_and_speed(network, tls)
+            row = [t for t in plans if abs(_position_and_speed(network, t)[1] - y) < 1.0]
+            west = min(row, key=lambda t: _position_and_speed(network, t)[0])
+            begin = {t: sum(plans[t]["greens"][:start]) + start * self.yellow for t in (tls, west)}
+            travel = (x - _position_and_speed(network, west)[0]) / speed
+            plan["offset"] = float(round(begin[west] - begin[tls] + travel) % cycle)
+        return plans
+
+    def env_options(self, network: Network, route_files: tuple) -> dict[str, Any]:
+        plans = self.plan(network, route_files)
+        greens = {tls: [(g, g, g) for g in plan["greens"]] for tls, plan in plans.items()}
+        offsets = {tls: plan["offset"] for tls, plan in plans.items()}
+        path = write_program(network, "static", greens, self.yellow, {}, offsets)
+        return {"sumo_program": PROGRAM_ID, "additional_files": (str(path),)}
+
+
+def _position_and_speed(network: Network, tls: str) -> tuple[float, float, float]:
+    """(x, y) of a light's junction and the speed limit of its incoming lanes (m, m, m/s)."""
+    junction = network.junctions[tls]
+    x, y = network.nodes[tls]
+    speed = max(network.lanes[lane].speed for lane in junction.incoming_lanes)
+    return x, y, speed
 
 
 class _Adaptive(HoldController):

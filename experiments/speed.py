@@ -1,0 +1,108 @@
+"""Simulator speed: bare libsumo stepping against the marl_tsc env loop, on the same scenario.
+
+    python experiments/speed.py --nets single arterial5 grid3x3 grid10x10 --repeats 3 --out results/speed
+
+For each network, demand P1, seed and horizon, and each repeat, in a fresh process each:
+(a) ``raw``: libsumo started on the same files and stepped ``horizon`` times with no queries;
+(b) ``env``: ``TrafficSignalEnv`` with uniformly random valid actions (every agent, every
+decision step). Reports simulated seconds per wall second, decisions per second (agent
+decisions), the env / raw wall-time ratio, and the peak resident memory of the process; the
+median over repeats with min and max. Writes ``speed.csv`` and ``speed.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import resource
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+
+def measure(task: dict) -> dict:
+    """One timing in this (fresh) process."""
+    import numpy as np
+
+    from marl_tsc.env import TrafficSignalEnv
+    from marl_tsc.sim import SimConfig, Simulation
+
+    env = TrafficSignalEnv(net=task["net"], demand="P1", horizon=task["horizon"])
+    decisions = 0
+    start = time.perf_counter()
+    if task["mode"] == "raw":
+        config = SimConfig(env.scenario.net_file, env.scenario.route_files, seed=task["seed"], lanes=())
+        with Simulation(config) as sim:
+            step = sim.api.simulationStep
+            for _ in range(task["horizon"]):
+                step()
+    else:
+        rng = np.random.default_rng(task["seed"])
+        _, infos = env.reset(seed=task["seed"])
+        while env.agents:
+            actions = {a: int(rng.choice(np.flatnonzero(infos[a]["action_mask"]))) for a in env.agents}
+            _, _, _, _, infos = env.step(actions)
+            decisions += len(actions)
+    wall = time.perf_counter() - start
+    peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return {
+        **task,
+        "agents": len(env.possible_agents),
+        "wall_s": wall,
+        "sim_s_per_s": task["horizon"] / wall,
+        "decisions_per_s": decisions / wall,
+        "peak_mib": peak_mib,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    from marl_tsc.files import write_csv, write_text
+
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--nets", nargs="+", default=["single", "arterial5", "grid3x3", "grid10x10"])
+    parser.add_argument("--horizon", type=int, default=1800)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("results/speed"))
+    args = parser.parse_args(argv)
+    tasks = [
+        {"net": net, "mode": mode, "repeat": k, "seed": args.seed, "horizon": args.horizon}
+        for net in args.nets
+        for k in range(args.repeats)
+        for mode in ("raw", "env")
+    ]
+    context = multiprocessing.get_context("spawn")
+    with context.Pool(1, maxtasksperchild=1) as pool:  # one process per timing, one at a time
+        rows = pool.map(measure, tasks, chunksize=1)
+    write_csv(args.out / "speed.csv", rows)
+    lines = [
+        "| network | agents | raw sim-s/s | env sim-s/s | env / raw wall | decisions/s | peak MiB (env) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for net in args.nets:
+        raw = [r for r in rows if r["net"] == net and r["mode"] == "raw"]
+        env = [r for r in rows if r["net"] == net and r["mode"] == "env"]
+        ratios = [e["wall_s"] / r["wall_s"] for e, r in zip(env, raw, strict=True)]
+
+        def spread(values: list[float], fmt: str = ".0f") -> str:
+            return f"{statistics.median(values):{fmt}} [{min(values):{fmt}}, {max(values):{fmt}}]"
+
+        lines.append(
+            f"| {net} | {env[0]['agents']} | {spread([r['sim_s_per_s'] for r in raw])} | "
+            f"{spread([e['sim_s_per_s'] for e in env])} | {spread(ratios, '.2f')} | "
+            f"{spread([e['decisions_per_s'] for e in env])} | {spread([e['peak_mib'] for e in env])} |"
+        )
+    text = "\n".join(lines) + "\n\nMedian [min, max] over repeats.\n"
+    write_text(args.out / "speed.md", text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

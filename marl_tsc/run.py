@@ -1,0 +1,161 @@
+"""Train shared-weight DQN agents on a network and compare them with the baselines.
+
+    python -m marl_tsc.run --net grid3x3                  # also arterial5, single, gridRxC, arterialN
+    python -m marl_tsc.run --net arterial5 --demand P3 --episodes 50 --runs 30
+
+Every signalised junction is an agent; all agents share one Q-network (one batched forward pass
+per decision step, all transitions in one replay: independent learners). After training, the
+greedy agents and the baselines (max-pressure, fixed-time, green-wave fixed-time on networks
+with more than one junction, actuated, delay_based) run on the same evaluation seeds (common
+random numbers). Output under ``--out`` (default ``results/run/{net}__{demand}__{seed}``):
+``model.pt`` (checkpoint, resumable), ``training.csv``, ``training.png``, ``tensorboard/``, and
+the evaluation files of :mod:`marl_tsc.evaluate` in ``eval/`` (episodes, summary with 95% CIs,
+paired differences against max-pressure, box plots, report).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from marl_tsc import evaluate as ev
+from marl_tsc.files import write_csv
+from marl_tsc.presets import load_preset
+
+BASELINES = ("max_pressure", "fixed", "green_wave", "actuated", "delay_based")
+
+
+def run(
+    net: str,
+    demand: str = "P1",
+    episodes: int = 10,
+    runs: int = 10,
+    seed: int = 0,
+    out: Path | None = None,
+    preset: str = "robust",
+    workers: int | None = None,
+    horizon: int | None = None,
+    observation: str | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Train, evaluate and report; returns the evaluation summary rows and file paths."""
+    from marl_tsc.dqn import TrainConfig, load_checkpoint, train
+    from marl_tsc.env import TrafficSignalEnv
+
+    started = time.perf_counter()
+    spec = load_preset(preset)
+    env_options = dict(spec.env)
+    if horizon is not None:
+        env_options["horizon"] = horizon
+    if observation is not None:
+        env_options["observation"] = observation
+    out = Path(out or Path("results") / "run" / f"{net}__{demand}__{seed}")
+    probe = TrafficSignalEnv(net=net, demand=demand, **env_options)  # checks names before training
+    baselines = [b for b in BASELINES if b != "green_wave" or len(probe.possible_agents) > 1]
+
+    checkpoint = out / "model.pt"
+    before = load_checkpoint(checkpoint)["counters"]["episode"] if checkpoint.exists() else 0
+    config = TrainConfig(
+        net=net,
+        demand=demand,
+        episodes=episodes,
+        seed=seed,
+        env_options=env_options,
+        dqn=replace(spec.dqn),
+        checkpoint=checkpoint,
+        tensorboard=out / "tensorboard",
+        progress=progress,
+    )
+    agent = train(config)
+    write_csv(out / "training.csv", agent.log)
+    from marl_tsc.plots import learning_curves
+
+    learning_curves({f"{net} {demand}": agent.log}, ["avg_queue", "avg_wait"], out / "training.png")
+    train_wall = time.perf_counter() - started
+    if agent.episode > before and (out / "eval").exists():
+        shutil.rmtree(out / "eval")  # never resume an evaluation of an older model
+
+    controllers = ["shared_dqn", *baselines]
+    options = {"shared_dqn": {"controller": "dqn", "checkpoint": str(checkpoint)}}
+    evaluation = ev.evaluate(
+        net,
+        [demand],
+        controllers,
+        runs,
+        out / "eval",
+        workers=workers,
+        reference="max_pressure",
+        env_options=env_options,
+        controller_options=options,
+        progress=progress,
+    )
+    return {
+        "controllers": controllers,
+        "summary": evaluation.summary,
+        "paired": evaluation.paired,
+        "failures": evaluation.failures,
+        "out": out,
+        "wall_s": {"training": train_wall, "evaluation": evaluation.wall_s},
+        "agents": len(probe.possible_agents),
+    }
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m marl_tsc.run",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--net", default="grid3x3", help="single, arterialN, gridRxC, or a .net.xml path")
+    parser.add_argument("--demand", default="P1", help="traffic pattern P1..P4 (default P1)")
+    parser.add_argument("--episodes", type=int, default=10, help="training episodes (default 10)")
+    parser.add_argument("--runs", type=int, default=10, help="evaluation runs per controller (default 10)")
+    parser.add_argument("--seed", type=int, default=0, help="experiment seed")
+    parser.add_argument("--out", type=Path, default=None, help="output folder")
+    parser.add_argument("--preset", default="robust", help="preset name or .toml path (default robust)")
+    parser.add_argument("--workers", type=int, default=None, help="evaluation processes (default: cores)")
+    parser.add_argument("--horizon", type=int, default=None, help="episode length in s (default: preset's)")
+    parser.add_argument("--observation", default=None, help="observation name (default: preset's)")
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    try:
+        result = run(
+            args.net,
+            args.demand,
+            args.episodes,
+            args.runs,
+            args.seed,
+            args.out,
+            args.preset,
+            args.workers,
+            args.horizon,
+            args.observation,
+            not args.no_progress,
+        )
+    except (ValueError, TypeError, FileNotFoundError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(
+        f"\n{args.net} / {args.demand}: {result['agents']} agents, {args.episodes} training episodes, "
+        f"{args.runs} evaluation runs (mean [95% CI])"
+    )
+    for metric in ("avg_queue", "avg_wait", "time_loss"):
+        print(
+            f"\n{metric}\n"
+            + ev.summary_table(result["summary"], result["controllers"], [args.demand], metric)
+        )
+    print(
+        f"\nfiles: {result['out']}  (training {result['wall_s']['training']:.0f} s, "
+        f"evaluation {result['wall_s']['evaluation']:.0f} s)"
+    )
+    return 1 if result["failures"] else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,122 @@
+"""Many agents on generated networks: API, observations, shared DQN, the run command."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test
+
+from marl_tsc import run as run_cli
+from marl_tsc.controllers import make_controller
+from marl_tsc.dqn import DQNConfig, TrainConfig, train
+from marl_tsc.evaluate import run_episode
+from marl_tsc.scenario import resolve
+from marl_tsc.topology import read_network
+
+
+def test_parallel_api_test_on_grid2x2(make_env):
+    env = make_env(net="grid2x2", demand="P1", horizon=200)
+    assert env.possible_agents == ["J0_0", "J0_1", "J1_0", "J1_1"]
+    parallel_api_test(env, num_cycles=60)
+
+
+def test_each_agent_sees_its_own_lanes_and_the_global_state(make_env):
+    env = make_env(net="grid2x2", demand="P3", horizon=300)
+    env.reset(seed=1)
+    while env.agents:
+        obs, *_ = env.step(dict.fromkeys(env.agents, 0))
+        if not env.agents:
+            break
+        api = env.simulation.api
+        for agent in env.possible_agents:
+            lanes = env.network.junctions[agent].incoming_lanes
+            assert obs[agent].tolist() == [api.lane.getLastStepHaltingNumber(lane) for lane in lanes]
+        state = env.state()
+        assert state.shape == (len(env.layout.lanes),)
+        assert state[: env.layout.n_incoming].sum() == sum(o.sum() for o in obs.values())
+
+
+@pytest.mark.parametrize(("observation", "width"), [("queue_id", 12 + 4), ("queue_neighbours", 12 + 4)])
+def test_optional_features(make_env, observation, width):
+    env = make_env(net="grid2x2", demand="P1", horizon=200, observation=observation)
+    assert env.observation_space("J0_0").shape == (width,)
+    obs, _ = env.reset(seed=0)
+    for _ in range(8):
+        obs, *_ = env.step(dict.fromkeys(env.agents, 1))
+    if observation == "queue_id":
+        assert [int(np.argmax(obs[a][12:])) for a in env.possible_agents] == [0, 1, 2, 3]
+    else:
+        # J0_0's east neighbour is J0_1 and its south neighbour J1_0 (N, E, S, W order)
+        totals = {a: obs[a][:12].sum() for a in env.possible_agents}
+        assert obs["J0_0"][12:].tolist() == [0.0, totals["J0_1"], totals["J1_0"], 0.0]
+
+
+def test_shared_dqn_holds_every_agents_transitions(tmp_path):
+    agent = train(
+        TrainConfig(
+            net="grid2x2",
+            demand="P1",
+            episodes=1,
+            seed=0,
+            env_options={"horizon": 120},
+            dqn=DQNConfig(batch_size=8, buffer_size=400),
+            checkpoint=tmp_path / "m.pt",
+        )
+    )
+    assert agent.n_agents == 4
+    stored = len(agent.buffer)
+    assert stored == 4 * agent.decisions
+    observed = agent.buffer.obs[: agent.decisions]  # (steps, agents, 12)
+    assert observed.shape[1] == 4 and not np.array_equal(observed[:, 0], observed[:, 3])
+
+
+def test_green_wave_offsets_follow_the_travel_time():
+    scenario = resolve("arterial3", "P1")
+    plans = make_controller("green_wave").plan(read_network(scenario.net_file), scenario.route_files)
+    cycle = plans["J0_0"]["cycle"]
+    assert {p["cycle"] for p in plans.values()} == {cycle}
+    start = {t: sum(p["greens"][:3]) + 3 * 3 + p["offset"] for t, p in plans.items()}
+    travel = 150.0 / 13.42
+    for k, tls in enumerate(["J0_0", "J0_1", "J0_2"]):
+        lag = (start[tls] - start["J0_0"] - k * travel) % cycle  # EW green starts k x travel later
+        assert min(lag, cycle - lag) <= 0.5, (tls, lag)
+
+
+def test_every_baseline_runs_on_an_arterial(make_env):
+    for name in ("green_wave", "max_pressure", "actuated"):
+        scenario = resolve("arterial3", "P1")
+        controller = make_controller(name)
+        extra = controller.env_options(read_network(scenario.net_file), scenario.route_files)
+        env = make_env(net="arterial3", demand="P1", horizon=200, **extra)
+        assert run_episode(env, controller, seed=3)["throughput"] > 0
+
+
+def test_run_command_on_grid2x2_ends_with_a_table_and_files(tmp_path, capsys):
+    code = run_cli.main(
+        [
+            "--net",
+            "grid2x2",
+            "--episodes",
+            "1",
+            "--runs",
+            "1",
+            "--horizon",
+            "120",
+            "--out",
+            str(tmp_path),
+            "--workers",
+            "1",
+            "--no-progress",
+        ]
+    )
+    assert code == 0
+    out = capsys.readouterr().out
+    for name in ("shared_dqn", "max_pressure", "green_wave", "delay_based"):
+        assert f"| {name} |" in out
+    for name in ("model.pt", "training.csv", "training.png", "eval/summary.csv", "eval/box_avg_queue.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
+
+
+def test_run_command_rejects_a_malformed_network(capsys):
+    assert run_cli.main(["--net", "grid0x3", "--no-progress"]) == 2
+    assert "accepted forms" in capsys.readouterr().err
