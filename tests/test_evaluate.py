@@ -83,34 +83,27 @@ def test_parallel_and_serial_runs_agree(tmp_path):
 
 
 def test_interrupted_evaluation_resumes_without_recomputing(tmp_path):
-    first = ev.evaluate(
-        "single",
-        ["P1"],
-        ["random", "lqf"],
-        runs=3,
-        out=tmp_path,
-        workers=1,
-        env_options=TINY,
-        progress=False,
-        reference=None,
-    )
+    def again():
+        return ev.evaluate(
+            "single",
+            ["P1"],
+            ["random", "lqf"],
+            runs=3,
+            out=tmp_path,
+            workers=1,
+            env_options=TINY,
+            progress=False,
+            reference=None,
+        )
+
+    first = again()
     assert first.ran == 6
     episodes = tmp_path / "episodes.csv"
     lines = episodes.read_text().splitlines(keepends=True)
     kept = lines[:4]  # header + 3 finished rows
     episodes.write_text("".join(kept) + lines[4][: len(lines[4]) // 2])  # a row cut mid-write
     before = _rows(episodes)[:3]
-    second = ev.evaluate(
-        "single",
-        ["P1"],
-        ["random", "lqf"],
-        runs=3,
-        out=tmp_path,
-        workers=1,
-        env_options=TINY,
-        progress=False,
-        reference=None,
-    )
+    second = again()
     assert second.ran == 3
     after = _rows(episodes)
     assert len(after) == 6

@@ -157,7 +157,8 @@ class FixedTime(HoldController):
         self.horizon = horizon
 
     def plan(self, network: Network, route_files: tuple) -> dict[str, dict[str, Any]]:
-        """Per junction: ``flow_ratios`` and ``greens`` (s) per :data:`RING` phase, ``cycle`` (s)."""
+        """Per junction: ``flow_ratios`` and ``greens`` (s) per :data:`RING` phase, ``cycle`` (s),
+        and (for coordinated plans) the program ``offset`` (s)."""
         rates = link_rates(network, tuple(route_files), self.horizon)
         plans = {}
         for tls, junction in network.junctions.items():
@@ -175,7 +176,8 @@ class FixedTime(HoldController):
     def env_options(self, network: Network, route_files: tuple) -> dict[str, Any]:
         plans = self.plan(network, route_files)
         greens = {tls: [(g, g, g) for g in plan["greens"]] for tls, plan in plans.items()}
-        path = write_program(network, "static", greens, self.yellow, {})
+        offsets = {tls: plan.get("offset", 0.0) for tls, plan in plans.items()}
+        path = write_program(network, "static", greens, self.yellow, {}, offsets)
         return {"sumo_program": PROGRAM_ID, "additional_files": (str(path),)}
 
 
@@ -210,13 +212,6 @@ class GreenWave(FixedTime):
             travel = (x - _position_and_speed(network, west)[0]) / speed
             plan["offset"] = float(round(begin[west] - begin[tls] + travel) % cycle)
         return plans
-
-    def env_options(self, network: Network, route_files: tuple) -> dict[str, Any]:
-        plans = self.plan(network, route_files)
-        greens = {tls: [(g, g, g) for g in plan["greens"]] for tls, plan in plans.items()}
-        offsets = {tls: plan["offset"] for tls, plan in plans.items()}
-        path = write_program(network, "static", greens, self.yellow, {}, offsets)
-        return {"sumo_program": PROGRAM_ID, "additional_files": (str(path),)}
 
 
 def _position_and_speed(network: Network, tls: str) -> tuple[float, float, float]:
