@@ -429,15 +429,7 @@ def train(
             if config.checkpoint is not None:
                 save_checkpoint(agent, config.checkpoint, {"train": _plain(config)})
             if writer is not None:
-                for key in (
-                    "avg_queue",
-                    "avg_wait",
-                    "time_loss",
-                    "return",
-                    "loss",
-                    "epsilon",
-                    "sim_seconds_per_s",
-                ):
+                for key in TENSORBOARD_SCALARS:
                     writer.add_scalar(f"train/{key}", row[key], row["episode"])
                 writer.flush()
             bar.update(1)
@@ -450,6 +442,9 @@ def train(
             writer.close()
         env.close()
     return agent
+
+
+TENSORBOARD_SCALARS = ("avg_queue", "avg_wait", "time_loss", "return", "loss", "epsilon", "sim_seconds_per_s")
 
 
 def _tensorboard(config: TrainConfig) -> Any:
