@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import numbers
 import os
 from dataclasses import dataclass, fields
@@ -394,8 +393,11 @@ class TrafficSignalEnv(ParallelEnv):
             self._sim = None
 
     def __del__(self) -> None:
-        with contextlib.suppress(Exception):  # never raise from a finaliser
+        # never raise from a finaliser (module globals may already be gone at interpreter exit)
+        try:  # noqa: SIM105 - contextlib may be torn down already
             self._close_sim()
+        except Exception:
+            pass
 
 
 def _queue_groups(network: Any, layout: AgentLayout) -> tuple[tuple[str, ...], tuple[str, ...]]:
