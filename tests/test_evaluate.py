@@ -55,28 +55,11 @@ def test_evaluation_writes_every_artefact_in_parallel(tmp_path):
 
 
 def test_parallel_and_serial_runs_agree(tmp_path):
-    a = ev.evaluate(
-        "single",
-        ["P2"],
-        ["lqf"],
-        runs=2,
-        out=tmp_path / "a",
-        workers=2,
-        env_options=TINY,
-        progress=False,
-        reference=None,
-    )
-    b = ev.evaluate(
-        "single",
-        ["P2"],
-        ["lqf"],
-        runs=2,
-        out=tmp_path / "b",
-        workers=1,
-        env_options=TINY,
-        progress=False,
-        reference=None,
-    )
+    a, b = (
+        ev.evaluate("single", ["P2"], ["lqf"], runs=2, out=tmp_path / str(workers), workers=workers,
+                    env_options=TINY, progress=False, reference=None)
+        for workers in (2, 1)
+    )  # fmt: skip
     key = lambda r: r["seed"]  # noqa: E731
     strip = lambda r: {k: v for k, v in r.items() if k != "wall_s"}  # noqa: E731
     assert [strip(r) for r in sorted(a.rows, key=key)] == [strip(r) for r in sorted(b.rows, key=key)]
