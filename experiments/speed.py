@@ -3,16 +3,23 @@
     python experiments/speed.py --nets single arterial5 grid3x3 grid10x10 --repeats 3 --out results/speed
 
 For each network, demand P1, seed and horizon, and each repeat, in a fresh process each:
-(a) ``raw``: libsumo started on the same files and stepped ``horizon`` times with no queries;
+(a) ``raw``: libsumo started on the same files and stepped ``horizon`` times with no queries
+(the network's own signal program runs);
 (b) ``env``: ``TrafficSignalEnv`` with uniformly random valid actions (every agent, every
-decision step). Reports simulated seconds per wall second, decisions per second (agent
-decisions), the env / raw wall-time ratio, and the peak resident memory of the process; the
-median over repeats with min and max. Writes ``speed.csv`` and ``speed.md``.
+decision step), recording every signal state it sets and when;
+(c) ``replay``: bare libsumo again, setting exactly the signal states (b) set, at the same
+seconds, and nothing else: the same traffic as (b) without any of marl_tsc's work.
+Random phases congest the network, so SUMO itself steps slower in (b) than in (a); env / replay
+is the env's own overhead, env / raw is what the issue's ratio asks for. Reports simulated
+seconds per wall second, decisions per second (agent decisions), both ratios, and the peak
+resident memory of the process; the median over repeats with min and max. Writes ``speed.csv``
+and ``speed.md``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import multiprocessing
 import resource
 import statistics
@@ -32,21 +39,45 @@ def measure(task: dict) -> dict:
     from marl_tsc.sim import SimConfig, Simulation
 
     env = TrafficSignalEnv(net=task["net"], demand="P1", horizon=task["horizon"])
+    config = SimConfig(env.scenario.net_file, env.scenario.route_files, seed=task["seed"], lanes=())
+    log = Path(task["out"]) / f"signals-{task['net']}-{task['repeat']}.json"
     decisions = 0
     start = time.perf_counter()
     if task["mode"] == "raw":
-        config = SimConfig(env.scenario.net_file, env.scenario.route_files, seed=task["seed"], lanes=())
         with Simulation(config) as sim:
             step = sim.api.simulationStep
             for _ in range(task["horizon"]):
                 step()
+    elif task["mode"] == "replay":
+        changes: dict[int, list] = {}
+        for t, tls, state in json.loads(log.read_text()):
+            changes.setdefault(int(t), []).append((tls, state))
+        start = time.perf_counter()
+        with Simulation(config) as sim:
+            step, set_state = sim.api.simulationStep, sim.api.trafficlight.setRedYellowGreenState
+            for t in range(task["horizon"]):
+                for tls, state in changes.get(t, ()):
+                    set_state(tls, state)
+                step()
     else:
+        shown: list[tuple[float, str, str]] = []
+        original = Simulation.set_signal_state
+
+        def record(self, tls_id: str, state: str) -> None:
+            shown.append((self.time(), tls_id, state))
+            original(self, tls_id, state)
+
+        Simulation.set_signal_state = record
         rng = np.random.default_rng(task["seed"])
         _, infos = env.reset(seed=task["seed"])
         while env.agents:
             actions = {a: int(rng.choice(np.flatnonzero(infos[a]["action_mask"]))) for a in env.agents}
             _, _, _, _, infos = env.step(actions)
             decisions += len(actions)
+        wall = time.perf_counter() - start
+        log.parent.mkdir(parents=True, exist_ok=True)
+        log.write_text(json.dumps(shown))
+        start = time.perf_counter() - wall
     wall = time.perf_counter() - start
     peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return {
@@ -72,30 +103,41 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("results/speed"))
     args = parser.parse_args(argv)
     tasks = [
-        {"net": net, "mode": mode, "repeat": k, "seed": args.seed, "horizon": args.horizon}
+        {
+            "net": net,
+            "mode": mode,
+            "repeat": k,
+            "seed": args.seed,
+            "horizon": args.horizon,
+            "out": str(args.out),
+        }
         for net in args.nets
         for k in range(args.repeats)
-        for mode in ("raw", "env")
+        for mode in ("raw", "env", "replay")  # replay reads the signals env recorded: keep this order
     ]
     context = multiprocessing.get_context("spawn")
     with context.Pool(1, maxtasksperchild=1) as pool:  # one process per timing, one at a time
         rows = pool.map(measure, tasks, chunksize=1)
     write_csv(args.out / "speed.csv", rows)
     lines = [
-        "| network | agents | raw sim-s/s | env sim-s/s | env / raw wall | decisions/s | peak MiB (env) |",
-        "|---|---|---|---|---|---|---|",
+        "| network | agents | raw sim-s/s | replay sim-s/s | env sim-s/s | env / raw | env / replay "
+        "| decisions/s | peak MiB (env) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for net in args.nets:
         raw = [r for r in rows if r["net"] == net and r["mode"] == "raw"]
         env = [r for r in rows if r["net"] == net and r["mode"] == "env"]
+        replay = [r for r in rows if r["net"] == net and r["mode"] == "replay"]
         ratios = [e["wall_s"] / r["wall_s"] for e, r in zip(env, raw, strict=True)]
+        overhead = [e["wall_s"] / r["wall_s"] for e, r in zip(env, replay, strict=True)]
 
         def spread(values: list[float], fmt: str = ".0f") -> str:
             return f"{statistics.median(values):{fmt}} [{min(values):{fmt}}, {max(values):{fmt}}]"
 
         lines.append(
             f"| {net} | {env[0]['agents']} | {spread([r['sim_s_per_s'] for r in raw])} | "
-            f"{spread([e['sim_s_per_s'] for e in env])} | {spread(ratios, '.2f')} | "
+            f"{spread([r['sim_s_per_s'] for r in replay])} | {spread([e['sim_s_per_s'] for e in env])} | "
+            f"{spread(ratios, '.2f')} | {spread(overhead, '.2f')} | "
             f"{spread([e['decisions_per_s'] for e in env])} | {spread([e['peak_mib'] for e in env])} |"
         )
     text = "\n".join(lines) + "\n\nMedian [min, max] over repeats.\n"
