@@ -102,3 +102,17 @@ def arterial(n: int, road: RoadSpec = DEFAULT_ROAD) -> nx.Graph:
     graph = grid(1, n, road)
     graph.graph["name"] = f"arterial{n}"
     return graph
+
+
+def mixed(road: RoadSpec = DEFAULT_ROAD) -> nx.Graph:
+    """A heterogeneous corridor of three signalised junctions, for mixed action and observation
+    sizes under one shared network.
+
+    ``J0_0`` has the paper's four 3-lane arms; ``J0_1`` is a T-junction (no south arm);
+    ``J0_2`` has four arms, its north arm a two-lane road (2 lanes per direction).
+    """
+    graph = arterial(3, road)
+    graph.graph["name"] = "mixed"
+    graph.remove_node("S1")
+    graph.edges["N2", "J0_2"]["lanes"] = 2
+    return graph

@@ -1,4 +1,4 @@
-"""Named networks: ``single``, ``arterialN``, ``gridRxC``, with their demand patterns P1-P4.
+"""Named networks: ``single``, ``mixed``, ``arterialN``, ``gridRxC``, with their demand patterns P1-P4.
 
     python -m generators.named grid3x3 --out networks/grid3x3     # write files for netedit
 
@@ -19,20 +19,25 @@ from generators.demand import write_routes
 from generators.netconvert import build_network, cached_network
 from generators.network_demand import PATTERNS, network_flows
 
-ACCEPTED = "single, arterialN (N >= 1, e.g. arterial5) or gridRxC (R, C >= 1, e.g. grid3x3)"
+ACCEPTED = (
+    "single, mixed (a T-junction and a two-lane road), arterialN (N >= 1, e.g. arterial5) "
+    "or gridRxC (R, C >= 1, e.g. grid3x3)"
+)
 _GRID = re.compile(r"grid(\d+)x(\d+)")
 _ARTERIAL = re.compile(r"arterial(\d+)")
 
 
 def is_named(name: str) -> bool:
     """True when ``name`` looks like a generated network name (valid or not)."""
-    return isinstance(name, str) and (name == "single" or name.startswith(("grid", "arterial")))
+    return isinstance(name, str) and (name in ("single", "mixed") or name.startswith(("grid", "arterial")))
 
 
 def layout(name: str, road: layouts.RoadSpec = layouts.DEFAULT_ROAD) -> nx.Graph:
     """The layout graph of a named network; ValueError listing the accepted forms otherwise."""
     if name == "single":
         return layouts.single(road)
+    if name == "mixed":
+        return layouts.mixed(road)
     if match := _GRID.fullmatch(name):
         rows, cols = int(match.group(1)), int(match.group(2))
         if rows >= 1 and cols >= 1:

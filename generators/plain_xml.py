@@ -11,6 +11,7 @@ lane   movements                   leads to (outgoing lane)
 2      left turn only              left: 2
 =====  ==========================  ===========================
 
+Roads with fewer lanes (a layout edge's ``lanes`` attribute) get the layouts of :func:`lane_pairs`.
 No U-turns. Turns are classified from geometry (right-hand traffic): the signed angle between the
 approach heading and the exit heading.
 """
@@ -47,6 +48,23 @@ def turn(graph: nx.Graph, u: str, v: str, w: str) -> str | None:
 
 # (from lane, to lane) pairs per turn for the paper's 3-lane approach
 LANE_PAIRS = {RIGHT: ((0, 0),), STRAIGHT: ((0, 0), (1, 1)), LEFT: ((2, 2),)}
+
+
+def lane_pairs(direction: str, lanes_in: int, lanes_out: int) -> tuple[tuple[int, int], ...]:
+    """(from lane, to lane) pairs of one turn, for an approach of ``lanes_in`` lanes onto a road
+    of ``lanes_out`` lanes.
+
+    Three lanes: the paper's layout (:data:`LANE_PAIRS`). Two lanes: lane 0 through and right,
+    lane 1 through and left. One lane: every movement from lane 0. Target lanes beyond the exit
+    road's lanes fall onto its leftmost lane.
+    """
+    if lanes_in >= 3:
+        pairs = LANE_PAIRS[direction]
+    elif lanes_in == 2:
+        pairs = {RIGHT: ((0, 0),), STRAIGHT: ((0, 0), (1, 1)), LEFT: ((1, 1),)}[direction]
+    else:
+        pairs = ((0, 0),)
+    return tuple(dict.fromkeys((a, min(b, lanes_out - 1)) for a, b in pairs))
 
 
 def validate_layout(graph: nx.Graph) -> None:
@@ -112,7 +130,9 @@ def write_plain_xml(graph: nx.Graph, out_dir: Path, stem: str) -> dict[str, Path
                 direction = turn(graph, u, v, w) if w != u else None
                 if direction is None:
                     continue
-                for from_lane, to_lane in LANE_PAIRS[direction]:
+                lanes_in = graph.edges[u, v].get("lanes", 3)
+                lanes_out = graph.edges[v, w].get("lanes", 3)
+                for from_lane, to_lane in lane_pairs(direction, lanes_in, lanes_out):
                     ET.SubElement(
                         connections,
                         "connection",

@@ -480,7 +480,7 @@ def run_training_episode(env: Any, agent: Agent, sumo_seed: int) -> dict[str, fl
     obs, mask = _batch(env, observations, infos)
     episode_return, losses = 0.0, []
     counts = np.zeros(agent.n_actions, dtype=np.int64)
-    time_before = 0.0
+    time_before = next(iter(infos.values()))["time"]  # the scenario's begin (0, or e.g. 25200 s)
     while env.agents:
         actions = agent.act(obs, mask)
         agent.decisions += 1

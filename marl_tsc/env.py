@@ -16,7 +16,7 @@ from marl_tsc import scenario as scenarios
 from marl_tsc.metrics import EpisodeMetrics
 from marl_tsc.observations import OBSERVATIONS
 from marl_tsc.rewards import REWARDS
-from marl_tsc.signal import PhaseMachine, paper_phases
+from marl_tsc.signal import PHASE_MODES, PhaseLayoutError, PhaseMachine, junction_phases
 from marl_tsc.sim import LaneReading, SimConfig, Simulation
 from marl_tsc.state import AgentLayout, TrafficState
 from marl_tsc.topology import read_network
@@ -29,7 +29,11 @@ class EnvOptions:
     Attributes:
         delta: green time span added by each decision, seconds (paper: 10).
         yellow: yellow time shown before a phase change, seconds (paper: 3).
-        horizon: episode length in simulated seconds (paper: 1800).
+        horizon: episode length in simulated seconds (paper: 1800); None: the scenario's own
+            window (``end - begin`` of a ``.sumocfg``), else 1800.
+        phases: the action set of each junction (:func:`marl_tsc.signal.junction_phases`):
+            ``"auto"`` (the paper's 8 phases on junctions with the paper's layout, the green
+            phases of the junction's own program elsewhere), ``"paper"`` or ``"program"``.
         observation: name in :data:`marl_tsc.observations.OBSERVATIONS`.
         reward: name in :data:`marl_tsc.rewards.REWARDS`.
         time_to_teleport: seconds a vehicle may stand before SUMO teleports it; -1 disables
@@ -37,13 +41,15 @@ class EnvOptions:
         sumo_args: extra SUMO command-line arguments.
         sumo_program: when set, SUMO's own signal program of this id (loaded from the network or
             ``additional_files``) runs every light and actions are ignored: how SUMO's fixed-time,
-            actuated and delay_based controllers run under the same loop. None: the env's phases.
+            actuated and delay_based controllers run under the same loop; ``"network"``: each
+            light's own program from the network file. None: the env's phases.
         additional_files: SUMO additional files (signal programs, detectors) to load.
     """
 
     delta: int = 10
     yellow: int = 3
-    horizon: int = 1800
+    horizon: int | None = None
+    phases: str = "auto"
     observation: str = "queue"
     reward: str = "queue_diff"
     time_to_teleport: float = -1
@@ -54,9 +60,11 @@ class EnvOptions:
     def __post_init__(self) -> None:
         for name in ("delta", "yellow", "horizon"):
             value = getattr(self, name)
+            if value is None and name == "horizon":
+                continue
             if not isinstance(value, numbers.Integral) or isinstance(value, bool):
                 raise TypeError(f"option {name!r} must be an int number of seconds, got {value!r}")
-        if self.delta < 1 or self.horizon < 1 or self.yellow < 0:
+        if self.delta < 1 or (self.horizon is not None and self.horizon < 1) or self.yellow < 0:
             raise ValueError(
                 f"options need delta >= 1 s, horizon >= 1 s and yellow >= 0 s; got "
                 f"delta={self.delta}, horizon={self.horizon}, yellow={self.yellow}"
@@ -79,6 +87,8 @@ class EnvOptions:
             raise TypeError(
                 f"option 'additional_files' must be a tuple of paths, got {self.additional_files!r}"
             )
+        if self.phases not in PHASE_MODES:
+            raise ValueError(f"unknown phases {self.phases!r}; expected one of {list(PHASE_MODES)}")
         for name, registry in (("observation", OBSERVATIONS), ("reward", REWARDS)):
             value = getattr(self, name)
             if not isinstance(value, str) or value not in registry:
@@ -86,25 +96,33 @@ class EnvOptions:
 
 
 OPTION_NAMES = tuple(f.name for f in fields(EnvOptions))
+DEFAULT_HORIZON = 1800  # seconds: the paper's episode (section IV-B)
+NETWORK_PROGRAM = "network"  # sumo_program value: every light runs its own program from the network
 
 
 class TrafficSignalEnv(ParallelEnv):
     """Traffic-signal control on a SUMO network; every traffic light is an agent.
 
     ## Description
-    The paper's formulation (Guo et al., ITSC 2019, section III) on any network whose junctions
-    have the paper's layout: every decision step each agent picks one of its 8 signal phases.
-    Picking the current phase extends it by ``delta`` seconds; picking another first shows
-    ``yellow`` seconds of yellow on exactly the links that lose green, then the new phase for
-    ``delta`` seconds. SUMO runs in 1-second steps through libsumo.
+    The paper's formulation (Guo et al., ITSC 2019, section III) on any SUMO network with traffic
+    lights: every decision step each agent picks one of its junction's green phases. Picking the
+    current phase extends it by ``delta`` seconds; picking another first shows ``yellow`` seconds
+    of yellow on exactly the links that lose green, then the new phase for ``delta`` seconds.
+    SUMO runs in 1-second steps through libsumo.
 
     Agents act in lockstep. A decision step lasts ``delta`` seconds, plus ``yellow`` seconds when
     at least one agent changes phase; an agent that extends keeps its green through that yellow
     time. With one agent (the paper intersection) this is exactly the paper's rule: 10 s when
     extending, 3 + 10 s when changing.
 
+    Agents are the traffic lights with at least two green phases to choose from; a light with a
+    single green phase (e.g. a pedestrian crossing) keeps running its own program and is listed
+    in ``env.uncontrolled``.
+
     ## Action Space
-    ``Discrete(8)`` per agent: the paper's phases (Fig. 2), in this order:
+    ``Discrete(max_actions)`` for every agent, where ``max_actions`` is the largest junction's
+    number of phases (option ``phases``). On junctions with the paper's layout (four arms of
+    three lanes, Fig. 1) the action set is the paper's 8 phases (Fig. 2), in this order:
 
     | action | phase        | green movements (right turns move with their through)  |
     |--------|--------------|--------------------------------------------------------|
@@ -117,23 +135,33 @@ class TrafficSignalEnv(ParallelEnv):
     | 6      | E_all        | E through + right + left                               |
     | 7      | W_all        | W through + right + left                               |
 
-    ``infos[agent]["action_mask"]`` (int8, shape (8,)) marks the valid actions (all of them on
-    the paper's layout); an invalid or out-of-range action raises ValueError.
+    On any other junction (T-junctions, city junctions) action k is the k-th distinct green
+    phase of the junction's own SUMO program (:func:`marl_tsc.signal.program_phases`; yellow and
+    all-red phases are dropped, permissive ``g`` greens kept), so junctions may have fewer actions
+    than ``max_actions``. ``infos[agent]["action_mask"]`` (int8, shape (max_actions,)) is 1 for
+    the agent's valid actions and 0 for the padding; an action the mask forbids, or one out of
+    range, raises ValueError. The shared DQN uses the mask in its argmax, its exploration and
+    its bootstrap targets.
 
     ## Observation Space
     Set by ``observation`` (:mod:`marl_tsc.observations`). Default ``"queue"``:
-    ``Box(0, inf, (12,), float32)``, halting vehicles on each incoming lane, approaches N, E, S,
-    W, lanes from the rightmost (see :class:`marl_tsc.observations.QueueObservation`).
+    ``Box(0, inf, (max_lanes,), float32)``, halting vehicles on each incoming lane, approaches
+    clockwise from north, lanes from the rightmost (see
+    :class:`marl_tsc.observations.QueueObservation`); 12 lanes on the paper intersection. A
+    junction with fewer incoming lanes than the largest (``max_lanes``) is zero-padded at the end,
+    so one network can take every agent's observation.
 
     ## Rewards
     Set by ``reward`` (:mod:`marl_tsc.rewards`). Default ``"queue_diff"``: ``L_t - L_{t+1}``, the
     decrease of the total halting vehicles on the agent's incoming lanes between two decisions.
 
     ## Starting State
-    An empty network at simulation time 0, every junction showing phase 0 (NS_through).
+    The network at the scenario's begin time (0, or a ``.sumocfg``'s ``begin``), every agent
+    showing its phase 0.
 
     ## Episode End
-    Truncation only, when ``horizon`` simulated seconds have passed (the last step is cut short
+    Truncation only, when ``horizon`` simulated seconds have passed (default: the scenario's own
+    window, or 1800 s) (the last step is cut short
     to end exactly at the horizon). ``terminations`` are always False: the time limit is not a
     state of the traffic, so learners should bootstrap through it. At the end every agent's info
     holds ``"episode"``: the metrics of :mod:`marl_tsc.metrics`, and the simulation is closed.
@@ -143,13 +171,15 @@ class TrafficSignalEnv(ParallelEnv):
     SUMO program runs the lights), ``time`` (simulation seconds).
 
     ## Arguments
-    - ``net``: ``"single"`` (the paper intersection) or a path to a ``.net.xml``.
-    - ``demand``: ``"P1"``..``"P4"`` for ``"single"`` (Table III).
+    - ``net``: ``"single"`` (the paper intersection), a generated name (``"mixed"``,
+      ``"arterial5"``, ``"grid3x3"``), or a path to a ``.sumocfg`` or a ``.net.xml``.
+    - ``demand``: ``"P1"``..``"P4"`` for named networks (Table III); None for files.
     - ``seed``: SUMO seed of the first episode; ``reset(seed=s)`` sets it for that episode, and
       ``reset()`` without a seed uses ``seed + number of earlier resets``.
     - ``route_files``: route files for a network given as a path.
-    - options of :class:`EnvOptions`: ``delta``, ``yellow``, ``horizon``, ``observation``,
-      ``reward``, ``time_to_teleport``, ``sumo_args``, ``sumo_program``, ``additional_files``.
+    - options of :class:`EnvOptions`: ``delta``, ``yellow``, ``horizon``, ``phases``,
+      ``observation``, ``reward``, ``time_to_teleport``, ``sumo_args``, ``sumo_program``,
+      ``additional_files``.
 
     libsumo holds one simulation per process: at most one env per process can be between reset
     and the end of its episode (a second raises :class:`marl_tsc.sim.SimulationAlreadyRunning`).
@@ -179,8 +209,22 @@ class TrafficSignalEnv(ParallelEnv):
         for routes in self.scenario.route_files:
             scenarios.check_routes(routes, self.network)
 
-        self.possible_agents = list(self.network.junctions)
-        self.phases = {a: paper_phases(self.network.junctions[a]) for a in self.possible_agents}
+        self.horizon = self.options.horizon or self.scenario.duration or DEFAULT_HORIZON
+        try:
+            phases = {
+                tls: junction_phases(junction, self.options.phases)
+                for tls, junction in self.network.junctions.items()
+            }
+        except PhaseLayoutError as err:
+            raise PhaseLayoutError(f"{self.scenario.net_file}: {err}; try phases='program'") from err
+        # a light with fewer than two greens has nothing to choose: it keeps its own program
+        self.possible_agents = [tls for tls, p in phases.items() if len(p) >= 2]
+        if not self.possible_agents:
+            raise ValueError(
+                f"{self.scenario.net_file}: no traffic light has two or more green phases to choose from"
+            )
+        self.uncontrolled = tuple(tls for tls in phases if tls not in self.possible_agents)
+        self.phases = {a: phases[a] for a in self.possible_agents}
         self.layout = AgentLayout.build(
             self.network, tuple(self.possible_agents), [len(self.phases[a]) for a in self.possible_agents]
         )
@@ -223,12 +267,16 @@ class TrafficSignalEnv(ParallelEnv):
             net_file=self.scenario.net_file,
             route_files=self.scenario.route_files,
             seed=self.episode_seed,
+            begin=self.scenario.begin,
             lanes=self.layout.lanes,
             queue_edges=self._queue_edges,
             queue_lanes=self._queue_lanes,
             time_to_teleport=self.options.time_to_teleport,
             extra_args=self.options.sumo_args,
-            additional_files=tuple(Path(f) for f in self.options.additional_files),
+            additional_files=(
+                *self.scenario.additional_files,
+                *(Path(f) for f in self.options.additional_files),
+            ),
         )
         self._sim = Simulation(config).start()
         self._machines = {
@@ -237,6 +285,8 @@ class TrafficSignalEnv(ParallelEnv):
         for agent, machine in self._machines.items():
             if self.options.sumo_program is None:
                 self._sim.set_signal_state(agent, machine.reset(0))
+            elif self.options.sumo_program == NETWORK_PROGRAM:
+                self._sim.set_program(agent, self.network.junctions[agent].program_id)
             else:
                 self._sim.set_program(agent, self.options.sumo_program)
         self._begin = self._sim.time()
@@ -279,12 +329,12 @@ class TrafficSignalEnv(ParallelEnv):
         observations = self._observations(self._state)
         reward_values = self._reward(previous, self._state)
         rewards = {a: float(r) for a, r in zip(self.agents, reward_values, strict=True)}
-        done = self._sim.time() - self._begin >= self.options.horizon
+        done = self._sim.time() - self._begin >= self.horizon
         terminations = {a: False for a in self.agents}
         truncations = {a: done for a in self.agents}
         infos = self._infos()
         if done:
-            summary = self._metrics.summary(self._sim.trip_statistics()["time_loss"])
+            summary = self._summary()
             for info in infos.values():
                 info["episode"] = dict(summary)
             self._close_sim()
@@ -307,8 +357,13 @@ class TrafficSignalEnv(ParallelEnv):
         """Metrics of the episode so far (time loss over vehicles arrived so far)."""
         if self._metrics is None:
             raise RuntimeError("metrics read before reset()")
-        time_loss = self._sim.trip_statistics()["time_loss"] if self._sim is not None else float("nan")
-        return self._metrics.summary(time_loss)
+        if self._sim is None:
+            return self._metrics.summary(float("nan"))
+        return self._summary()
+
+    def _summary(self) -> dict[str, float]:
+        total, vehicles = self._sim.delay()
+        return self._metrics.summary(self._sim.trip_statistics()["time_loss"], total / max(1, vehicles))
 
     @property
     def reading(self) -> LaneReading:
@@ -350,7 +405,7 @@ class TrafficSignalEnv(ParallelEnv):
 
     def _advance(self, seconds: int, in_yellow: list[bool]) -> None:
         """Simulate up to ``seconds`` (never past the horizon), counting metrics every second."""
-        end = self._begin + self.options.horizon
+        end = self._begin + self.horizon
         now = self._sim.time()
         steps = max(0, min(seconds, round(end - now)))
         for _ in range(steps):

@@ -7,6 +7,8 @@ Definitions (per episode; "incoming lanes" are the incoming lanes of all control
 | ``avg_queue``   | mean over simulated seconds of halting vehicles per incoming lane   | vehicles/lane |
 | ``avg_wait``    | halting vehicle-seconds on incoming lanes / vehicles that entered   | s per vehicle |
 | ``time_loss``   | mean SUMO time loss of the vehicles that arrived (tripinfo)         | s per vehicle |
+| ``delay``       | RESCO-style: time loss + departure delay over every scheduled       | s per vehicle |
+|                 | vehicle, arrived, driving or never inserted (:meth:`Simulation.delay`) |            |
 | ``throughput``  | vehicles that reached their destination                             | vehicles      |
 | ``departed``    | vehicles that entered the network                                   | vehicles      |
 | ``final_queue`` | halting vehicles on incoming lanes at the last second (gridlock)    | vehicles      |
@@ -53,12 +55,14 @@ class EpisodeMetrics:
         self.collisions += reading.collisions
         self.final_queue = queue
 
-    def summary(self, time_loss: float) -> dict[str, float]:
-        """The metrics table above; ``time_loss`` comes from SUMO's trip statistics."""
+    def summary(self, time_loss: float, delay: float = float("nan")) -> dict[str, float]:
+        """The metrics table above; ``time_loss`` and ``delay`` come from SUMO's trip statistics
+        (:meth:`marl_tsc.sim.Simulation.trip_statistics`, :meth:`~marl_tsc.sim.Simulation.delay`)."""
         return {
             "avg_queue": self.halting_vehicle_seconds / max(1, self.seconds * self.n_lanes),
             "avg_wait": self.halting_vehicle_seconds / max(1, self.departed),
             "time_loss": float(time_loss),
+            "delay": float(delay),
             "throughput": float(self.arrived),
             "departed": float(self.departed),
             "final_queue": self.final_queue,

@@ -8,14 +8,16 @@ Named scenarios live in the repository's ``networks/`` folder (``$MARL_TSC_NETWO
 | ``arterialN``   | ``P1`` .. ``P4`` | generated and cached (:mod:`generators.named`)          |
 | ``gridRxC``     | ``P1`` .. ``P4`` | generated and cached (:mod:`generators.named`)          |
 
-Any other network is given as a path to its ``.net.xml`` with ``route_files``.
+Any other network is given as a path: a SUMO configuration ``.sumocfg`` (its net, route and
+additional files and its ``begin`` / ``end`` window are used; ``route_files`` replace its routes),
+or a ``.net.xml`` with ``route_files``.
 """
 
 from __future__ import annotations
 
 import os
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from generators import named
@@ -39,16 +41,71 @@ class Scenario:
         name: short name for reports (``"single/P1"`` or the file stem).
         net_file: the ``.net.xml``.
         route_files: the ``.rou.xml`` files.
+        begin: simulation time the episode starts at, seconds (a ``.sumocfg``'s ``begin``).
+        end: simulation time the scenario ends at, seconds; None when it does not say.
+        additional_files: further SUMO inputs a ``.sumocfg`` names (detectors, programs).
     """
 
     name: str
     net_file: Path
     route_files: tuple[Path, ...]
+    begin: float = 0.0
+    end: float | None = None
+    additional_files: tuple[Path, ...] = ()
+
+    @property
+    def duration(self) -> int | None:
+        """Seconds from ``begin`` to ``end``; None without an end."""
+        return None if self.end is None else round(self.end - self.begin)
+
+
+def _files(value: str | None, folder: Path) -> tuple[Path, ...]:
+    names = (value or "").replace(",", " ").split()
+    return tuple(Path(n) if Path(n).is_absolute() else folder / n for n in names)
+
+
+def read_sumocfg(path: Path) -> Scenario:
+    """The scenario of a SUMO configuration file: net, routes, additional files, begin / end.
+
+    File names are relative to the configuration's folder, as SUMO reads them. Raises
+    NetworkFileError naming the file when it is not a SUMO configuration or names no network.
+    """
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as err:
+        raise NetworkFileError(f"{path} is not well-formed XML ({err}); expected a SUMO .sumocfg") from err
+    if root.tag not in ("configuration", "sumoConfiguration"):
+        raise NetworkFileError(f"{path} has root element <{root.tag}>; expected a SUMO <configuration>")
+    values = {child.tag: child.get("value") for section in root for child in section}
+    folder = path.parent
+    nets = _files(values.get("net-file"), folder)
+    if len(nets) != 1:
+        raise NetworkFileError(f"{path} must name exactly one net-file, got {[str(n) for n in nets]}")
+    try:
+        begin = float(values.get("begin") or 0.0)
+        end = float(values["end"]) if values.get("end") else None
+    except ValueError as err:
+        raise NetworkFileError(f"{path}: begin / end must be numbers of seconds ({err})") from err
+    if end is not None and end <= begin:
+        raise NetworkFileError(f"{path}: end {end:g} s is not after begin {begin:g} s")
+    return Scenario(
+        name=path.name.removesuffix(".sumocfg"),
+        net_file=nets[0],
+        route_files=_files(values.get("route-files"), folder),
+        begin=begin,
+        end=end,
+        additional_files=_files(values.get("additional-files"), folder),
+    )
 
 
 def is_named(net: str | os.PathLike) -> bool:
     """True for a network given by name (its demands are pattern names), False for a file."""
     return str(net) in NAMED_DEMANDS or named.is_named(str(net))
+
+
+def is_config(net: str | os.PathLike) -> bool:
+    """True for a SUMO configuration file (which carries its own demand)."""
+    return str(net).endswith(".sumocfg")
 
 
 def resolve(
@@ -83,14 +140,30 @@ def resolve(
         else:
             net_file, _ = named.cached_scenario(name, PATTERNS[0])
         scenario = Scenario(f"{name}/{demand}", net_file, routes)
+    elif is_config(net):
+        path = Path(net)
+        if not path.is_file():
+            raise FileNotFoundError(f"scenario file not found: {path}")
+        scenario = read_sumocfg(path)
+        if demand is not None and demand != scenario.name:
+            raise ValueError(
+                f"net {str(net)!r} carries its own routes; give no demand (or route_files=[...] "
+                f"to replace them), got demand {demand!r}"
+            )
+        if routes:
+            scenario = replace(scenario, route_files=routes)
+        if not scenario.route_files:
+            raise ValueError(f"{path} names no route-files; give route_files=[...]")
     else:
         path = Path(net)
         if path.suffix != ".xml" and not path.exists():
-            raise ValueError(f"unknown net {str(net)!r}; expected {named.ACCEPTED}, or a path to a .net.xml")
+            raise ValueError(
+                f"unknown net {str(net)!r}; expected {named.ACCEPTED}, or a path to a .sumocfg or .net.xml"
+            )
         if not routes:
             raise ValueError(f"net {str(net)!r} is a file: give its demand as route_files=[...]")
         scenario = Scenario(path.name.removesuffix(".net.xml"), path, routes)
-    for file in (scenario.net_file, *scenario.route_files):
+    for file in (scenario.net_file, *scenario.route_files, *scenario.additional_files):
         if not file.is_file():
             raise FileNotFoundError(f"scenario file not found: {file}")
     return scenario

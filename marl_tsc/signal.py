@@ -1,9 +1,20 @@
 """Signal phases and the phase machine: pure Python, no simulator.
 
-A :class:`Phase` is a set of controlled links shown green. :func:`paper_phases` builds the paper's
-8 phases (Fig. 2) from a junction's movements; :class:`PhaseMachine` applies the paper's action rule
-(section III-B): choosing the current phase extends it by delta seconds; choosing another phase
-first shows yellow, for ``yellow`` seconds, on exactly the links that lose green, then the new phase.
+A :class:`Phase` is a set of controlled links shown green. Two ways to get a junction's action set:
+
+- :func:`paper_phases`: the paper's 8 phases (Fig. 2), built from a four-arm junction's movements;
+- :func:`program_phases`: the green phases of the junction's own SUMO program (any network): every
+  distinct phase state that shows some green (``G`` or ``g``) and no yellow, in program order.
+  All-red and yellow phases are dropped; partial phases (some links green, the rest red) are
+  greens like any other. Permissive greens (``g``) stay permissive.
+
+:func:`junction_phases` chooses between them (``"auto"``: the paper's phases on junctions with the
+paper's approach layout, :func:`is_paper_layout`; the program's everywhere else).
+
+:class:`PhaseMachine` applies the paper's action rule (section III-B): choosing the current phase
+extends it by delta seconds; choosing another phase first shows yellow, for ``yellow`` seconds, on
+exactly the links that lose green, then the new phase. The yellow is derived per pair of greens,
+so it is right for any program.
 """
 
 from __future__ import annotations
@@ -15,25 +26,35 @@ from marl_tsc.topology import LEFT, RIGHT, THROUGH, SignalJunction
 GREEN, YELLOW, RED = "G", "y", "r"
 
 
+GREENS = frozenset("Gg")
+YELLOWS = frozenset("yYu")  # amber, and SUMO's red+yellow ("u")
+PHASE_MODES = ("auto", "paper", "program")
+
+
 @dataclass(frozen=True)
 class Phase:
-    """A signal phase: ``name`` and the link indices that are ``green`` (all others red)."""
+    """A signal phase: ``name``, the link indices that are ``green`` (all others red) and, for a
+    phase taken from a SUMO program, its exact ``signal`` state (keeps ``g`` permissive greens)."""
 
     name: str
     green: frozenset[int]
+    signal: str | None = None
 
     def state(self, n_links: int) -> str:
         """The SUMO signal state string of this phase."""
+        if self.signal is not None:
+            return self.signal
         return "".join(GREEN if i in self.green else RED for i in range(n_links))
 
 
 def transition_state(old: Phase, new: Phase, n_links: int) -> str:
     """Yellow between two greens: yellow on links green in ``old`` but not in ``new``; links green in
-    both stay green; all others red."""
+    both keep their green (``G`` or ``g``); all others red."""
+    shown = old.state(n_links)
     chars = []
     for i in range(n_links):
         if i in old.green:
-            chars.append(GREEN if i in new.green else YELLOW)
+            chars.append(shown[i] if i in new.green else YELLOW)
         else:
             chars.append(RED)
     return "".join(chars)
@@ -74,6 +95,41 @@ def paper_phases(junction: SignalJunction) -> tuple[Phase, ...]:
             )
         phases.append(Phase(name, frozenset().union(*(movements[m] for m in wanted))))
     return tuple(phases)
+
+
+def program_phases(junction: SignalJunction) -> tuple[Phase, ...]:
+    """The green phases of the junction's own program (see the module docstring), named
+    ``"program{k}"`` by their position among the greens."""
+    states = dict.fromkeys(s for s in junction.program_states if GREENS & set(s) and not YELLOWS & set(s))
+    return tuple(
+        Phase(f"program{k}", frozenset(i for i, c in enumerate(s) if c in GREENS), s)
+        for k, s in enumerate(states)
+    )
+
+
+def is_paper_layout(junction: SignalJunction) -> bool:
+    """True when the junction has the paper's approaches (Fig. 1): four arms N, E, S, W, each of
+    three lanes: lane 0 through and right, lane 1 through, lane 2 left only."""
+    turns: dict[str, dict[int, set[str]]] = {}
+    for link in junction.links:
+        lane = int(link.from_lane.rsplit("_", 1)[1])
+        turns.setdefault(link.approach, {}).setdefault(lane, set()).add(link.turn)
+    wanted = {0: {THROUGH, RIGHT}, 1: {THROUGH}, 2: {LEFT}}
+    return sorted(turns) == sorted("NESW") and all(lanes == wanted for lanes in turns.values())
+
+
+def junction_phases(junction: SignalJunction, mode: str = "auto") -> tuple[Phase, ...]:
+    """The action set of ``junction``: ``"paper"`` (:func:`paper_phases`, PhaseLayoutError where
+    the layout lacks them), ``"program"`` (:func:`program_phases`) or ``"auto"`` (paper on the
+    paper's layout, :func:`is_paper_layout`, else program). A junction with fewer than two
+    phases has no choice to make and is not an agent (the env leaves it to its own program)."""
+    if mode == "paper":
+        return paper_phases(junction)
+    if mode == "program":
+        return program_phases(junction)
+    if mode != "auto":
+        raise ValueError(f"unknown phase mode {mode!r}; expected one of {list(PHASE_MODES)}")
+    return paper_phases(junction) if is_paper_layout(junction) else program_phases(junction)
 
 
 def conflicts(phase: Phase, junction: SignalJunction) -> list[tuple[int, int]]:

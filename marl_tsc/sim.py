@@ -302,6 +302,25 @@ class Simulation:
         }
         return {name: float(sumo.simulation.getParameter("", key)) for name, key in keys.items()}
 
+    def delay(self) -> tuple[float, int]:
+        """Delay so far, in the manner of the RESCO benchmark: (total seconds, vehicles).
+
+        Every vehicle scheduled so far counts once: an arrived one with its tripinfo time loss
+        plus departure delay, one still driving with its time loss so far plus its departure
+        delay, one never inserted (still waiting to depart) with the time since its scheduled
+        departure. Mean delay = total / vehicles.
+        """
+        sumo = self._api()
+        trips = self.trip_statistics()
+        count = int(trips["count"])
+        total = (trips["time_loss"] + trips["depart_delay"]) * count if count else 0.0
+        vehicle = sumo.vehicle
+        running = vehicle.getIDList()
+        total += sum(vehicle.getTimeLoss(v) + vehicle.getDepartDelay(v) for v in running)
+        pending = sumo.simulation.getPendingVehicles()  # their departure delay runs until now
+        total += sum(vehicle.getDepartDelay(v) for v in pending)
+        return float(total), count + len(running) + len(pending)
+
     @property
     def api(self) -> ModuleType:
         """The libsumo module of the live simulation, for controllers that need more than the

@@ -40,7 +40,7 @@ class AgentLayout:
 
     @classmethod
     def build(cls, network: Network, agents: tuple[str, ...], n_actions: list[int]) -> AgentLayout:
-        incoming = network.incoming_lanes
+        incoming = tuple(dict.fromkeys(lane for a in agents for lane in network.junctions[a].incoming_lanes))
         outgoing = sorted(
             {lane for a in agents for lane in network.junctions[a].outgoing_lanes} - set(incoming)
         )

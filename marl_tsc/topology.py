@@ -61,6 +61,7 @@ class SignalJunction:
         foes: ``foes[i]`` holds the indices of the links that conflict with link ``i`` (from the
             junction's right-of-way requests written by netconvert).
         program_states: the signal states of the network's own program for this light, in order.
+        program_id: the ``programID`` of that program (the first one in the file).
     """
 
     id: str
@@ -69,6 +70,7 @@ class SignalJunction:
     outgoing_lanes: tuple[str, ...]
     foes: tuple[frozenset[int], ...]
     program_states: tuple[str, ...]
+    program_id: str = "0"
 
     @property
     def n_links(self) -> int:
@@ -170,8 +172,10 @@ def read_network(path: Path | str) -> Network:
                 raise NetworkFileError(f"{path}: lane {lane.get('id')!r} has a bad attribute") from err
 
     programs: dict[str, tuple[str, ...]] = {}
+    program_ids: dict[str, str] = {}
     for logic in root.iter("tlLogic"):
         programs.setdefault(logic.get("id", ""), tuple(p.get("state", "") for p in logic.iter("phase")))
+        program_ids.setdefault(logic.get("id", ""), logic.get("programID", "0"))
     if not programs:
         raise NetworkFileError(f"{path} has no traffic lights (<tlLogic>); nothing to control")
 
@@ -193,7 +197,7 @@ def read_network(path: Path | str) -> Network:
     junctions = {}
     for tls in sorted(programs):
         junctions[tls] = _signal_junction(
-            path, tls, controlled[tls], programs[tls], nodes, edges, requests, via_next
+            path, tls, controlled[tls], programs[tls], nodes, edges, requests, via_next, program_ids[tls]
         )
     return Network(path=path, junctions=junctions, lanes=lanes, edges=edges, nodes=nodes)
 
@@ -207,6 +211,7 @@ def _signal_junction(
     edges: dict[str, tuple[str, str]],
     requests: dict[str, tuple[list[str], dict[int, str]]],
     via_next: dict[str, str],
+    program_id: str = "0",
 ) -> SignalJunction:
     if not conns:
         raise NetworkFileError(f"{path}: traffic light {tls!r} controls no connections")
@@ -277,4 +282,5 @@ def _signal_junction(
         outgoing_lanes=outgoing,
         foes=tuple(frozenset(f) for f in foes),
         program_states=program,
+        program_id=program_id,
     )

@@ -74,7 +74,7 @@ def test_unknown_demand_lists_the_valid_ones():
 
 def test_unknown_network_name():
     with pytest.raises(
-        ValueError, match=r"unknown net 'nowhere'; expected single, arterialN .* or a path to a .net.xml"
+        ValueError, match=r"unknown net .nowhere.; expected single, mixed .* a path to a .sumocfg or .net.xml"
     ):
         marl_tsc.parallel_env(net="nowhere")
 

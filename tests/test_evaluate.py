@@ -127,7 +127,7 @@ def test_unknown_names_list_the_valid_ones(tmp_path):
         ev.plan("single", ["P7"], ["fixed"], runs=1)
 
 
-def test_a_network_without_the_8_phase_layout_is_refused_before_running(tmp_path):
+def test_a_t_junction_runs_on_its_program_phases_and_refuses_the_paper_phases(tmp_path):
     graph = nx.Graph()
     graph.add_node("C", x=0.0, y=0.0, kind="traffic_light")
     for name, (x, y) in {"W": (-150, 0), "E": (150, 0), "S": (0, -150)}.items():
@@ -138,8 +138,10 @@ def test_a_network_without_the_8_phase_layout_is_refused_before_running(tmp_path
     routes.write_text(
         '<routes><flow id="f" begin="0" end="10" probability="0.1"><route edges="W-C C-E"/></flow></routes>'
     )
-    with pytest.raises(PhaseLayoutError, match=r"junction 'C'.*\('N', 'through'\)"):
-        ev.plan(str(net), [str(routes)], ["max_pressure"], runs=1)
+    (task,) = ev.plan(str(net), [str(routes)], ["max_pressure"], runs=1)
+    assert ev.episode_task(task)["throughput"] >= 0
+    with pytest.raises(PhaseLayoutError, match=r"junction 'C'.*\('N', 'through'\).*phases='program'"):
+        ev.plan(str(net), [str(routes)], ["max_pressure"], runs=1, env_options={"phases": "paper"})
 
 
 def test_cli_prints_a_table(tmp_path, capsys):

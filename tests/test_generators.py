@@ -49,7 +49,7 @@ def test_same_parameters_same_files(tmp_path):
 
 @pytest.mark.parametrize("bad", ["grid0x3", "gridAxB", "arterial-1", "arterial0", "grid3", "lattice"])
 def test_malformed_names_list_the_accepted_forms(bad):
-    with pytest.raises(ValueError, match=r"malformed network name .*accepted forms: single, arterialN"):
+    with pytest.raises(ValueError, match=r"malformed network name .*forms: single, mixed .*, arterialN"):
         layout(bad)
 
 
