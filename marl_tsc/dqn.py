@@ -269,7 +269,7 @@ class TrainConfig:
     """One training run.
 
     Attributes:
-        net, demand: the scenario (see :func:`marl_tsc.parallel_env`).
+        net, demand, route_files: the scenario (see :class:`marl_tsc.env.TrafficSignalEnv`).
         episodes: training episodes (paper: 200 of 1800 s).
         seed: experiment seed: seeds Python, numpy and torch, and derives every SUMO seed
             (:func:`marl_tsc.seeds.training_seed`).
@@ -283,6 +283,7 @@ class TrainConfig:
 
     net: str = "single"
     demand: str | None = "P1"
+    route_files: tuple[str, ...] = ()
     episodes: int = 200
     seed: int = 0
     env_options: dict = field(default_factory=dict)
@@ -406,7 +407,10 @@ def train(
     np.random.seed(config.seed % 2**32)
     torch.set_num_threads(config.dqn.torch_threads)
     make_env = make_env or TrafficSignalEnv
-    env = make_env(net=config.net, demand=config.demand, seed=config.seed, **config.env_options)
+    routes = list(config.route_files) or None
+    env = make_env(
+        net=config.net, demand=config.demand, seed=config.seed, route_files=routes, **config.env_options
+    )
     agents = env.possible_agents
     obs_dim = int(env.observation_space(agents[0]).shape[0])
     n_actions = int(env.action_space(agents[0]).n)

@@ -16,7 +16,7 @@ from marl_tsc import scenario as scenarios
 from marl_tsc.metrics import EpisodeMetrics
 from marl_tsc.observations import OBSERVATIONS
 from marl_tsc.rewards import REWARDS
-from marl_tsc.signal import PHASE_MODES, PhaseLayoutError, PhaseMachine, junction_phases
+from marl_tsc.signal import NETWORK_PROGRAM, PHASE_MODES, PhaseLayoutError, PhaseMachine, junction_phases
 from marl_tsc.sim import LaneReading, SimConfig, Simulation
 from marl_tsc.state import AgentLayout, TrafficState
 from marl_tsc.topology import read_network
@@ -97,7 +97,6 @@ class EnvOptions:
 
 OPTION_NAMES = tuple(f.name for f in fields(EnvOptions))
 DEFAULT_HORIZON = 1800  # seconds: the paper's episode (section IV-B)
-NETWORK_PROGRAM = "network"  # sumo_program value: every light runs its own program from the network
 
 
 class TrafficSignalEnv(ParallelEnv):

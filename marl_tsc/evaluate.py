@@ -34,8 +34,17 @@ from marl_tsc.files import write_csv, write_json, write_text
 from marl_tsc.seeds import EVALUATION_BASE
 from marl_tsc.stats import paired, summarize
 
-METRICS = ("avg_queue", "avg_wait", "time_loss", "throughput", "final_queue", "teleports", "collisions")
-PLOT_METRICS = ("avg_queue", "avg_wait", "time_loss")
+METRICS = (
+    "avg_queue",
+    "avg_wait",
+    "time_loss",
+    "delay",
+    "throughput",
+    "final_queue",
+    "teleports",
+    "collisions",
+)
+PLOT_METRICS = ("avg_queue", "avg_wait", "time_loss", "delay")
 KEY = ("controller", "demand", "run", "seed")
 EVALUATION_SEED = EVALUATION_BASE  # run r uses EVALUATION_SEED + r (marl_tsc.seeds)
 
@@ -113,11 +122,17 @@ def plan(
         raise ControllerError(f"unknown controller(s) {unknown}; expected some of {list(CONTROLLERS)}")
     named = scenarios.is_named(net)
     tasks = []
-    for demand in demands:
-        # a named network takes demand names; a .net.xml takes route files as its demands
-        routes = () if named else (str(demand),)
-        label = demand if named else Path(demand).name.removesuffix(".rou.xml")
-        env_args = {"net": net, "demand": demand if named else None, "route_files": list(routes) or None}
+    for demand in demands if demands else default_demands(net):
+        # a named network takes demand names, a .sumocfg its own routes (labelled by its name),
+        # a .net.xml (or a .sumocfg whose routes are replaced) route files as its demands
+        own = scenarios.is_config(net) and not str(demand).endswith(".xml")
+        routes = () if named or own else (str(demand),)
+        label = demand if named or own else Path(demand).name.removesuffix(".rou.xml")
+        env_args = {
+            "net": net,
+            "demand": demand if named or own else None,
+            "route_files": list(routes) or None,
+        }
         scenario = scenarios.resolve(net, env_args["demand"], env_args["route_files"])
         for name in controllers:
             controller = make_controller(name, **controller_options.get(name, {}))
@@ -130,6 +145,16 @@ def plan(
                 )
                 tasks.append(task)
     return tasks
+
+
+def default_demands(net: str) -> list[str]:
+    """The demands evaluated when none are given: P1-P4 on named networks, the routes of a
+    ``.sumocfg`` (labelled by its name); a ``.net.xml`` has none (ValueError)."""
+    if scenarios.is_named(net):
+        return list(scenarios.PATTERNS)
+    if scenarios.is_config(net):
+        return [Path(net).name.removesuffix(".sumocfg")]
+    raise ValueError(f"net {net!r} is a .net.xml: give its route files as demands (--demand a.rou.xml)")
 
 
 def _read_rows(path: Path) -> list[dict]:
@@ -332,12 +357,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--net", default="single", help="network name or .net.xml path (default: single)")
+    parser.add_argument(
+        "--net", default="single", help="network name, .sumocfg or .net.xml path (default: single)"
+    )
     parser.add_argument(
         "--demand",
         nargs="+",
-        default=["P1", "P2", "P3", "P4"],
-        help="demand names (P1..P4 for single) or route files for a .net.xml",
+        default=None,
+        help="demand names (default P1..P4 for named networks, a .sumocfg's own routes) or route "
+        "files for a .net.xml",
     )
     parser.add_argument(
         "--controllers",
@@ -352,7 +380,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: CPU cores)")
     parser.add_argument("--reference", default="delay_based", help="controller for paired differences")
-    parser.add_argument("--horizon", type=int, default=1800, help="episode length, s")
+    parser.add_argument(
+        "--horizon", type=int, default=None, help="episode length, s (default: 1800, a .sumocfg's window)"
+    )
     parser.add_argument("--delta", type=int, default=10, help="green extension per decision, s")
     parser.add_argument("--yellow", type=int, default=3, help="yellow time, s")
     parser.add_argument(
@@ -383,7 +413,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     demands = list(dict.fromkeys(r["demand"] for r in result.rows))
-    for metric in ("avg_queue", "avg_wait"):
+    for metric in ("avg_queue", "avg_wait", "delay"):
         print(
             f"\n{metric}: mean [95% CI]\n" + summary_table(result.summary, args.controllers, demands, metric)
         )

@@ -1,13 +1,18 @@
 """Train shared-weight DQN agents on a network and compare them with the baselines.
 
-    python -m marl_tsc.run --net grid3x3                  # also arterial5, single, gridRxC, arterialN
+    python -m marl_tsc.run --net grid3x3                  # also arterial5, single, mixed, gridRxC
     python -m marl_tsc.run --net arterial5 --demand P3 --episodes 50 --runs 30
+    python -m marl_tsc.run --net ../shared/scenarios/cologne3/cologne3.sumocfg   # any SUMO scenario
+    python -m marl_tsc.run --net city.net.xml --routes a.rou.xml b.rou.xml
 
 Every signalised junction is an agent; all agents share one Q-network (one batched forward pass
 per decision step, all transitions in one replay: independent learners). After training, the
 greedy agents and the baselines (max-pressure, fixed-time, green-wave fixed-time on networks
 with more than one junction, actuated, delay_based) run on the same evaluation seeds (common
-random numbers). Output under ``--out`` (default ``results/run/{net}__{demand}__{seed}``):
+random numbers). A ``.sumocfg`` brings its own routes and its begin / end window; junctions
+without the paper's layout choose among their own program's green phases (action masks pad the
+shared network), and ``fixed`` runs the network's own programs. Output under ``--out`` (default
+``results/run/{net}__{demand}__{seed}``, ``{stem}__{seed}`` for a file):
 ``model.pt`` (checkpoint, resumable), ``training.csv``, ``training.png``, ``tensorboard/``, and
 the evaluation files of :mod:`marl_tsc.evaluate` in ``eval/`` (episodes, summary with 95% CIs,
 paired differences against max-pressure, box plots, report).
@@ -25,15 +30,17 @@ from pathlib import Path
 from typing import Any
 
 from marl_tsc import evaluate as ev
+from marl_tsc import scenario as scenarios
 from marl_tsc.files import write_csv
 from marl_tsc.presets import load_preset
+from marl_tsc.signal import is_paper_layout
 
 BASELINES = ("max_pressure", "fixed", "green_wave", "actuated", "delay_based")
 
 
 def run(
     net: str,
-    demand: str = "P1",
+    demand: str | None = "P1",
     episodes: int = 10,
     runs: int = 10,
     seed: int = 0,
@@ -43,6 +50,7 @@ def run(
     horizon: int | None = None,
     observation: str | None = None,
     progress: bool = True,
+    route_files: Sequence[str] = (),
 ) -> dict[str, Any]:
     """Train, evaluate and report; returns the evaluation summary rows and file paths."""
     from marl_tsc.dqn import TrainConfig, load_checkpoint, train
@@ -55,15 +63,23 @@ def run(
         env_options["horizon"] = horizon
     if observation is not None:
         env_options["observation"] = observation
-    out = Path(out or Path("results") / "run" / f"{net}__{demand}__{seed}")
-    probe = TrafficSignalEnv(net=net, demand=demand, **env_options)  # checks names before training
-    baselines = [b for b in BASELINES if b != "green_wave" or len(probe.possible_agents) > 1]
+    routes = [str(r) for r in route_files]
+    probe = TrafficSignalEnv(net=net, demand=demand, route_files=routes or None, **env_options)
+    label = probe.scenario.name.replace("/", "__")  # "grid3x3/P1", or a file's stem
+    out = Path(out or Path("results") / "run" / f"{label}__{seed}")
+    paper_layout = all(is_paper_layout(j) for j in probe.network.junctions.values())
+    baselines = [
+        b for b in BASELINES if b != "green_wave" or (len(probe.possible_agents) > 1 and paper_layout)
+    ]
+    # what the evaluation calls the demand: a pattern name, a .sumocfg's name, or route files
+    demands = [demand] if scenarios.is_named(net) else (routes or [probe.scenario.name])
 
     checkpoint = out / "model.pt"
     before = load_checkpoint(checkpoint)["counters"]["episode"] if checkpoint.exists() else 0
     config = TrainConfig(
         net=net,
         demand=demand,
+        route_files=tuple(routes),
         episodes=episodes,
         seed=seed,
         env_options=env_options,
@@ -76,7 +92,7 @@ def run(
     write_csv(out / "training.csv", agent.log)
     from marl_tsc.plots import learning_curves
 
-    learning_curves({f"{net} {demand}": agent.log}, ["avg_queue", "avg_wait"], out / "training.png")
+    learning_curves({probe.scenario.name: agent.log}, ["avg_queue", "avg_wait"], out / "training.png")
     train_wall = time.perf_counter() - started
     if agent.episode > before and (out / "eval").exists():
         shutil.rmtree(out / "eval")  # never resume an evaluation of an older model
@@ -85,7 +101,7 @@ def run(
     options = {"shared_dqn": {"controller": "dqn", "checkpoint": str(checkpoint)}}
     evaluation = ev.evaluate(
         net,
-        [demand],
+        demands,
         controllers,
         runs,
         out / "eval",
@@ -103,6 +119,7 @@ def run(
         "out": out,
         "wall_s": {"training": train_wall, "evaluation": evaluation.wall_s},
         "agents": len(probe.possible_agents),
+        "demands": demands,
     }
 
 
@@ -112,8 +129,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--net", default="grid3x3", help="single, arterialN, gridRxC, or a .net.xml path")
-    parser.add_argument("--demand", default="P1", help="traffic pattern P1..P4 (default P1)")
+    parser.add_argument(
+        "--net", default="grid3x3", help="single, mixed, arterialN, gridRxC, or a .sumocfg / .net.xml path"
+    )
+    parser.add_argument(
+        "--demand", default=None, help="traffic pattern P1..P4 of a named network (default P1)"
+    )
+    parser.add_argument(
+        "--routes", nargs="+", default=[], help="route files: the demand of a .net.xml (replace a .sumocfg's)"
+    )
     parser.add_argument("--episodes", type=int, default=10, help="training episodes (default 10)")
     parser.add_argument("--runs", type=int, default=10, help="evaluation runs per controller (default 10)")
     parser.add_argument("--seed", type=int, default=0, help="experiment seed")
@@ -124,10 +148,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--observation", default=None, help="observation name (default: preset's)")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
+    demand = args.demand or ("P1" if scenarios.is_named(args.net) else None)
     try:
         result = run(
             args.net,
-            args.demand,
+            demand,
             args.episodes,
             args.runs,
             args.seed,
@@ -137,19 +162,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.horizon,
             args.observation,
             not args.no_progress,
+            args.routes,
         )
     except (ValueError, TypeError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(
-        f"\n{args.net} / {args.demand}: {result['agents']} agents, {args.episodes} training episodes, "
+        f"\n{args.net} / {', '.join(result['demands'])}: {result['agents']} agents, {args.episodes} training episodes, "
         f"{args.runs} evaluation runs (mean [95% CI])"
     )
-    for metric in ("avg_queue", "avg_wait", "time_loss"):
-        print(
-            f"\n{metric}\n"
-            + ev.summary_table(result["summary"], result["controllers"], [args.demand], metric)
-        )
+    labels = list(dict.fromkeys(s["demand"] for s in result["summary"]))
+    for metric in ("avg_queue", "avg_wait", "delay"):
+        print(f"\n{metric}\n" + ev.summary_table(result["summary"], result["controllers"], labels, metric))
     print(
         f"\nfiles: {result['out']}  (training {result['wall_s']['training']:.0f} s, "
         f"evaluation {result['wall_s']['evaluation']:.0f} s)"

@@ -29,6 +29,7 @@ GREEN, YELLOW, RED = "G", "y", "r"
 GREENS = frozenset("Gg")
 YELLOWS = frozenset("yYu")  # amber, and SUMO's red+yellow ("u")
 PHASE_MODES = ("auto", "paper", "program")
+NETWORK_PROGRAM = "network"  # env option sumo_program: every light runs its own program from the net
 
 
 @dataclass(frozen=True)

@@ -2,12 +2,13 @@
 
 | name           | what                                                        | who runs the lights |
 |----------------|-------------------------------------------------------------|---------------------|
-| ``fixed``      | Webster cycle, greens proportional to demand (paper IV-D)   | SUMO static program |
+| ``fixed``      | Webster cycle, greens proportional to demand (paper IV-D);  | SUMO static program |
+|                | the network's own program on other layouts (city networks)  |                     |
 | ``green_wave`` | fixed-time, common cycle, offsets for an E-W green wave     | SUMO static program |
 | ``actuated``   | gap-based, max-gap 5 s (paper IV-D)                         | SUMO actuated       |
 | ``delay_based``| time-loss-based, minTimeloss 1 s (paper IV-D)               | SUMO delay_based    |
-| ``max_pressure``| Varaiya's max-pressure over the 8 phases                   | the env             |
-| ``lqf``        | longest-queue-first over the 8 phases                       | the env             |
+| ``max_pressure``| Varaiya's max-pressure over each junction's phases         | the env             |
+| ``lqf``        | longest-queue-first over each junction's phases             | the env             |
 | ``random``     | uniformly random phase                                      | the env             |
 | ``dqn``        | a trained Q-network, greedy (option ``checkpoint``)         | the env             |
 """

@@ -1,18 +1,24 @@
 """Controllers that hand the lights to SUMO's own signal programs: the paper's three benchmarks.
 
-All three cycle through the same four phases, the usual dual-ring sequence with leading
-protected lefts, each followed by ``yellow`` seconds of yellow on the links that lose green:
+On junctions with the paper's layout all three cycle through the same four phases, the usual
+dual-ring sequence with leading protected lefts, each followed by ``yellow`` seconds of yellow on
+the links that lose green:
 
     NS_left -> NS_through -> EW_left -> EW_through -> (repeat)
 
 (the single-approach phases of the action set are not used: with opposing demands of the same
-order, the paired phases serve two approaches at once.)
+order, the paired phases serve two approaches at once.) On any other junction (T-junctions, city
+networks) they cycle through the green phases of the junction's own program, in program order
+(:func:`cycle_phases`).
 
-- :class:`FixedTime`: green splits pre-calculated from the demand (paper IV-D): Webster's cycle
+- :class:`FixedTime`: on networks whose junctions all have the paper's layout, green splits
+  pre-calculated from the demand (paper IV-D): Webster's cycle
   ``C = (1.5 L + 5) / (1 - Y)`` clipped to ``cycle_bounds``, with lost time ``L`` = 4 x yellow
   and ``Y`` the sum of the phases' critical flow ratios (critical lane flow / saturation flow of
   0.5 veh/s/lane = 1800 veh/h); the effective green ``C - L`` is split in proportion to the
-  flow ratios, no green shorter than ``min_green``.
+  flow ratios, no green shorter than ``min_green``. On any other network: the network's own
+  programs, as their authors timed them (a city scenario's plans; netconvert's defaults on a
+  generated network with T-junctions).
 - :class:`Actuated` (gap-based): SUMO ``type="actuated"``; a green is extended while vehicles keep
   arriving with time gaps <= ``max_gap`` = 5 s at SUMO's induction loops, between ``min_green``
   and ``max_green``.
@@ -32,7 +38,15 @@ from typing import Any
 
 from marl_tsc.controllers.base import ControllerError, HoldController
 from marl_tsc.routes import link_rates
-from marl_tsc.signal import Phase, PhaseLayoutError, paper_phases, transition_state
+from marl_tsc.signal import (
+    NETWORK_PROGRAM,
+    Phase,
+    PhaseLayoutError,
+    is_paper_layout,
+    paper_phases,
+    program_phases,
+    transition_state,
+)
 from marl_tsc.topology import Network, SignalJunction
 
 RING = ("NS_left", "NS_through", "EW_left", "EW_through")
@@ -53,6 +67,18 @@ def ring_phases(junction: SignalJunction) -> tuple[Phase, ...]:
     return tuple(by_name[name] for name in RING)
 
 
+def cycle_phases(junction: SignalJunction) -> tuple[Phase, ...]:
+    """The phases a SUMO-program baseline cycles through: :data:`RING` on the paper's layout, the
+    junction's own program greens elsewhere."""
+    return ring_phases(junction) if is_paper_layout(junction) else program_phases(junction)
+
+
+def programmable(network: Network) -> list[str]:
+    """The lights a baseline program drives: those with two or more phases to cycle through (the
+    env's agents under its default phases); the rest keep their own program."""
+    return [tls for tls, junction in network.junctions.items() if len(cycle_phases(junction)) >= 2]
+
+
 def write_program(
     network: Network,
     kind: str,
@@ -63,14 +89,15 @@ def write_program(
 ) -> Path:
     """Write one ``<tlLogic>`` per junction into an additional file and return its path.
 
-    ``greens[tls]`` holds (duration, minDur, maxDur) in seconds for each :data:`RING` phase. The
+    ``greens[tls]`` holds (duration, minDur, maxDur) in seconds for each phase of
+    :func:`cycle_phases`. The
     file lives in a cache folder named by its content hash and is written atomically, so
     parallel workers can share it. ``offsets[tls]`` (s) delays that light's program start.
     """
     root = ET.Element("additional")
     for tls, timings in greens.items():
         junction = network.junctions[tls]
-        phases = ring_phases(junction)
+        phases = cycle_phases(junction)
         logic = ET.SubElement(
             root,
             "tlLogic",
@@ -174,6 +201,8 @@ class FixedTime(HoldController):
         return plans
 
     def env_options(self, network: Network, route_files: tuple) -> dict[str, Any]:
+        if not all(is_paper_layout(j) for j in network.junctions.values()):
+            return {"sumo_program": NETWORK_PROGRAM}
         plans = self.plan(network, route_files)
         greens = {tls: [(g, g, g) for g in plan["greens"]] for tls, plan in plans.items()}
         offsets = {tls: plan.get("offset", 0.0) for tls, plan in plans.items()}
@@ -194,6 +223,14 @@ class GreenWave(FixedTime):
     """
 
     name = "green_wave"
+
+    def env_options(self, network: Network, route_files: tuple) -> dict[str, Any]:
+        odd = [tls for tls, j in network.junctions.items() if not is_paper_layout(j)]
+        if odd:
+            raise ControllerError(
+                f"green_wave needs the paper's junction layout everywhere; {odd} lack it (use fixed)"
+            )
+        return super().env_options(network, route_files)
 
     def plan(self, network: Network, route_files: tuple) -> dict[str, dict[str, Any]]:
         plans = super().plan(network, route_files)
@@ -240,7 +277,7 @@ class _Adaptive(HoldController):
     def env_options(self, network: Network, route_files: tuple) -> dict[str, Any]:
         del route_files
         timing = (self.min_green, self.min_green, self.max_green)
-        greens = {tls: [timing] * len(RING) for tls in network.junctions}
+        greens = {tls: [timing] * len(cycle_phases(network.junctions[tls])) for tls in programmable(network)}
         path = write_program(network, self.kind, greens, self.yellow, self.params())
         return {"sumo_program": PROGRAM_ID, "additional_files": (str(path),)}
 

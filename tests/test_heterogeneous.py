@@ -1,0 +1,256 @@
+"""Heterogeneous junctions: program phases, padding and masks, .sumocfg scenarios, the RESCO delay,
+on a generated network with a T-junction and a two-lane approach (and on the city scenarios of
+../shared when present)."""
+
+from __future__ import annotations
+
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from generators import named
+from marl_tsc import evaluate as ev
+from marl_tsc.dqn import DQNConfig, TrainConfig, select_actions, train
+from marl_tsc.env import TrafficSignalEnv
+from marl_tsc.scenario import resolve
+from marl_tsc.signal import program_phases, transition_state
+from marl_tsc.sim import SimConfig, Simulation
+from marl_tsc.topology import NetworkFileError, read_network
+
+SCENARIOS = Path(__file__).resolve().parent.parent.parent / "shared" / "scenarios"
+CITIES = {"cologne1": 1, "cologne3": 3, "ingolstadt7": 7}
+
+
+@pytest.fixture(scope="module")
+def mixed() -> tuple[Path, Path]:
+    return named.cached_scenario("mixed", "P1")
+
+
+def test_mixed_network_has_padded_observations_and_masked_actions(make_env):
+    env = make_env(net="mixed", demand="P1", horizon=120)
+    assert env.possible_agents == ["J0_0", "J0_1", "J0_2"]
+    # J0_0: paper layout (8 phases); J0_1: T-junction, J0_2: two-lane arm -> their programs' greens
+    assert env.layout.n_actions.tolist() == [8, 3, 4]
+    assert env.layout.lane_mask.sum(axis=1).tolist() == [12, 7, 11]
+    assert env.observation_space("J0_1").shape == (12,)
+    assert env.action_space("J0_1").n == 8
+    observations, infos = env.reset(seed=3)
+    assert infos["J0_1"]["action_mask"].tolist() == [1, 1, 1, 0, 0, 0, 0, 0]
+    assert infos["J0_2"]["action_mask"].tolist() == [1, 1, 1, 1, 0, 0, 0, 0]
+    rng = np.random.default_rng(0)
+    while env.agents:
+        for agent, n in (("J0_1", 7), ("J0_2", 11)):
+            assert not observations[agent][n:].any()  # padding stays zero
+            lanes = env.network.junctions[agent].incoming_lanes
+            api = env.simulation.api
+            assert observations[agent][:n].tolist() == [api.lane.getLastStepHaltingNumber(x) for x in lanes]
+        actions = {a: int(rng.choice(np.flatnonzero(infos[a]["action_mask"]))) for a in env.agents}
+        observations, _, _, _, infos = env.step(actions)
+
+
+def test_a_masked_action_is_refused_naming_the_agent(make_env):
+    env = make_env(net="mixed", demand="P1", horizon=60)
+    env.reset(seed=0)
+    with pytest.raises(
+        ValueError, match=r"action 5 for agent 'J0_1' is outside its action space \[0, 1, 2\]"
+    ):
+        env.step({"J0_0": 0, "J0_1": 5, "J0_2": 0})
+
+
+def test_program_phases_are_the_programs_greens_and_yellow_only_on_links_losing_green(mixed, make_env):
+    junction = read_network(mixed[0]).junctions["J0_1"]
+    greens = [s for s in junction.program_states if "y" not in s]
+    assert [p.state(junction.n_links) for p in program_phases(junction)] == greens
+
+    env = make_env(net="mixed", demand="P1", horizon=200)
+    env.reset(seed=1)
+    sim = env.simulation
+    phases = env.phases["J0_1"]
+    for target in (2, 0, 1):
+        before = phases[env._machines["J0_1"].current]
+        env.step({"J0_0": 0, "J0_1": target, "J0_2": 0})
+        assert sim.signal_state("J0_1") == phases[target].state(junction.n_links)
+        yellow = transition_state(before, phases[target], junction.n_links)
+        for i, char in enumerate(yellow):
+            losing = i in before.green and i not in phases[target].green
+            assert (char == "y") == losing
+            if i in before.green and i in phases[target].green:
+                assert char == before.state(junction.n_links)[i]  # G stays G, g stays g
+
+
+def test_a_light_with_a_single_green_is_not_an_agent(mixed, tmp_path, make_env):
+    text = mixed[0].read_text()
+    single_green = '<tlLogic id="J0_1" type="static" programID="0" offset="0">\n' + (
+        '        <phase duration="90" state="GGGGGGGG"/>\n    </tlLogic>'
+    )
+    text = re.sub(r'<tlLogic id="J0_1".*?</tlLogic>', single_green, text, flags=re.S)
+    net = tmp_path / "mixed.net.xml"
+    net.write_text(text)
+    env = make_env(net=str(net), demand=None, route_files=[str(mixed[1])], horizon=30)
+    assert env.possible_agents == ["J0_0", "J0_2"]
+    assert env.uncontrolled == ("J0_1",)
+    env.reset(seed=0)
+    env.step({"J0_0": 1, "J0_2": 1})
+    assert env.simulation.signal_state("J0_1") == "GGGGGGGG"  # its own program still runs
+
+
+def test_dqn_never_chooses_a_masked_action_greedy_or_exploring():
+    q = torch.nn.Linear(4, 8)
+    with torch.no_grad():
+        q.weight.zero_()
+        q.bias.copy_(torch.tensor([0, 0, 0, 9, 9, 9, 9, 9], dtype=torch.float32))  # padding looks best
+    mask = np.zeros((2, 8), dtype=np.int8)
+    mask[:, :3] = 1
+    obs = np.zeros((2, 4), dtype=np.float32)
+    rng = np.random.default_rng(0)
+    for eps in (0.0, 1.0, 0.5):
+        for _ in range(50):
+            assert select_actions(q, obs, mask, eps, rng).max() < 3
+
+
+def test_shared_dqn_trains_on_the_mixed_network(tmp_path):
+    config = TrainConfig(
+        net="mixed",
+        demand="P1",
+        episodes=1,
+        env_options={"horizon": 200},
+        dqn=DQNConfig(batch_size=8),
+    )
+    agent = train(config)
+    row = agent.log[0]
+    counts = [row[f"action_{k}"] for k in range(8)]
+    assert sum(counts) > 0 and row["loss"] == row["loss"]  # learned (finite loss)
+
+
+@pytest.mark.parametrize("controller", ["fixed", "actuated", "delay_based", "max_pressure", "lqf"])
+def test_baselines_run_on_the_mixed_network(controller):
+    (task,) = ev.plan("mixed", ["P1"], [controller], runs=1, env_options={"horizon": 300})
+    row = ev.episode_task(task)
+    assert row["throughput"] > 0 and row["delay"] >= 0
+
+
+def test_actuated_cycles_the_t_junctions_own_greens(mixed, make_env):
+    from marl_tsc.controllers import make_controller
+
+    controller = make_controller("actuated")
+    network = read_network(mixed[0])
+    options = controller.env_options(network, (mixed[1],))
+    env = make_env(net="mixed", demand="P1", horizon=300, **options)
+    env.reset(seed=0)
+    junction = network.junctions["J0_1"]
+    greens = {p.state(junction.n_links) for p in program_phases(junction)}
+    seen = set()
+    for _ in range(300):
+        env.simulation.step()
+        seen.add(env.simulation.signal_state("J0_1"))
+    assert greens <= seen
+    assert all(s in greens or "y" in s for s in seen)
+
+
+def test_fixed_runs_the_networks_own_program_off_the_paper_layout(mixed):
+    from marl_tsc.controllers import make_controller
+
+    network = read_network(mixed[0])
+    assert make_controller("fixed").env_options(network, (mixed[1],)) == {"sumo_program": "network"}
+
+
+def _tripinfo_total(path: Path) -> tuple[float, int]:
+    trips = list(ET.parse(path).getroot().iter("tripinfo"))
+    return sum(float(t.get("timeLoss")) + float(t.get("departDelay")) for t in trips), len(trips)
+
+
+def test_delay_matches_sumos_tripinfo_and_counts_vehicles_never_inserted(mixed, tmp_path):
+    routes = tmp_path / "burst.rou.xml"
+    vehicles = "".join(
+        f'<vehicle id="v{k}" depart="0" departLane="0"><route edges="W0-J0_0 J0_0-J0_1"/></vehicle>'
+        for k in range(60)
+    )
+    routes.write_text(f"<routes>{vehicles}</routes>")
+    tripinfo = tmp_path / "tripinfo.xml"
+    config = SimConfig(
+        net_file=mixed[0],
+        route_files=(routes,),
+        seed=0,
+        lanes=(),
+        extra_args=("--tripinfo-output", str(tripinfo), "--tripinfo-output.write-unfinished", "true"),
+    )
+    with Simulation(config) as sim:
+        for t in range(120):
+            if t < 60:  # all red at J0_0 for a minute: the burst backs up onto its entry lane
+                sim.set_signal_state("J0_0", "r" * 16)
+            sim.step()
+        pending = len(sim.api.simulation.getPendingVehicles())
+        total, count = sim.delay()
+        now = sim.time()
+    assert pending > 0
+    finished_or_running, trips = _tripinfo_total(tripinfo)
+    assert count == trips + pending
+    # each never-inserted vehicle of the burst (scheduled at 0 s) adds `now` seconds
+    assert total == pytest.approx(finished_or_running + pending * now, abs=0.01 * trips + 1e-6)
+
+
+def test_sumocfg_brings_its_routes_and_time_window(mixed, tmp_path, make_env):
+    cfg = tmp_path / "mixed.sumocfg"
+    cfg.write_text(
+        f'<configuration><input><net-file value="{mixed[0]}"/><route-files value="{mixed[1]}"/>'
+        '</input><time><begin value="100"/><end value="250"/></time></configuration>'
+    )
+    env = make_env(net=str(cfg), demand=None)
+    assert env.horizon == 150
+    _, infos = env.reset(seed=0)
+    assert infos["J0_0"]["time"] == 100.0
+    while env.agents:
+        _, _, _, _, infos = env.step(dict.fromkeys(env.agents, 0))
+    assert infos["J0_0"]["episode"]["seconds"] == 150.0
+    assert infos["J0_0"]["time"] == 250.0
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("<configuration><input/></configuration>", r"exactly one net-file"),
+        ("<routes/>", r"root element <routes>; expected a SUMO <configuration>"),
+        ("<configuration", r"not well-formed XML"),
+        (
+            '<configuration><input><net-file value="x.net.xml"/></input>'
+            '<time><begin value="50"/><end value="10"/></time></configuration>',
+            r"end 10 s is not after begin 50 s",
+        ),
+    ],
+)
+def test_bad_sumocfg_is_named(tmp_path, text, message):
+    cfg = tmp_path / "bad.sumocfg"
+    cfg.write_text(text)
+    with pytest.raises(NetworkFileError, match=message):
+        resolve(str(cfg))
+
+
+def test_a_sumocfg_refuses_a_pattern_demand(mixed, tmp_path):
+    cfg = tmp_path / "m.sumocfg"
+    cfg.write_text(
+        f'<configuration><input><net-file value="{mixed[0]}"/><route-files value="{mixed[1]}"/>'
+        "</input></configuration>"
+    )
+    with pytest.raises(ValueError, match=r"carries its own routes; give no demand"):
+        TrafficSignalEnv(net=str(cfg), demand="P2")
+
+
+@pytest.mark.skipif(not SCENARIOS.is_dir(), reason="../shared/scenarios is absent")
+@pytest.mark.parametrize("city", sorted(CITIES))
+def test_city_scenarios_run_with_their_own_phases(city):
+    cfg = SCENARIOS / city / f"{city}.sumocfg"
+    env = TrafficSignalEnv(net=str(cfg), demand=None, horizon=120)
+    try:
+        assert len(env.possible_agents) == CITIES[city]
+        _, infos = env.reset(seed=0)
+        assert infos[env.possible_agents[0]]["time"] == env.scenario.begin > 0
+        while env.agents:
+            actions = {a: int(np.flatnonzero(infos[a]["action_mask"])[-1]) for a in env.agents}
+            _, _, _, _, infos = env.step(actions)
+        assert infos[env.possible_agents[0]]["episode"]["departed"] > 0
+    finally:
+        env.close()
