@@ -168,7 +168,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(
-        f"\n{args.net} / {', '.join(result['demands'])}: {result['agents']} agents, {args.episodes} training episodes, "
+        f"\n{args.net} / {', '.join(result['demands'])}: {result['agents']} agents, "
+        f"{args.episodes} training episodes, "
         f"{args.runs} evaluation runs (mean [95% CI])"
     )
     labels = list(dict.fromkeys(s["demand"] for s in result["summary"]))
