@@ -29,7 +29,7 @@ from typing import Any
 
 from marl_tsc import scenario as scenarios
 from marl_tsc.controllers import BASELINES, CONTROLLERS, Controller, ControllerError, make_controller
-from marl_tsc.executor import LocalPool, Outcome
+from marl_tsc.executor import ExecutorError, Outcome, add_arguments, make_executor
 from marl_tsc.files import write_csv, write_json, write_text
 from marl_tsc.seeds import EVALUATION_BASE
 from marl_tsc.stats import paired, summarize
@@ -207,11 +207,17 @@ def evaluate(
     env_options: dict | None = None,
     controller_options: dict[str, dict] | None = None,
     progress: bool = True,
+    backend: str = "local",
+    address: str | None = None,
 ) -> Evaluation:
-    """Run (or resume) an evaluation into ``out``; see the module docstring for the files."""
+    """Run (or resume) an evaluation into ``out``; see the module docstring for the files.
+
+    ``backend`` / ``address`` choose the executor (:func:`marl_tsc.executor.make_executor`);
+    the results do not depend on it: every episode's seed is fixed by its run number."""
     started = time.perf_counter()
     out = Path(out)
     tasks = plan(net, demands, controllers, runs, seed, env_options, controller_options)
+    executor = make_executor(backend, workers, address) if tasks else None
     config = {
         "net": str(net),
         "seed": seed,
@@ -242,7 +248,7 @@ def evaluate(
             writer.writeheader()
             handle.flush()
         bar = _progress(len(todo), progress)
-        for outcome in LocalPool(workers).run(episode_task, todo):
+        for outcome in executor.run(episode_task, todo) if todo else ():
             if outcome.error is None:
                 writer.writerow(outcome.result)
                 handle.flush()
@@ -378,7 +384,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--seed", type=int, default=EVALUATION_SEED, help="SUMO seed of run 0 (run r: seed + r)"
     )
     parser.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
-    parser.add_argument("--workers", type=int, default=None, help="processes (default: CPU cores)")
+    add_arguments(parser)
     parser.add_argument("--reference", default="delay_based", help="controller for paired differences")
     parser.add_argument(
         "--horizon", type=int, default=None, help="episode length, s (default: 1800, a .sumocfg's window)"
@@ -408,8 +414,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             env_options=env_options,
             controller_options=_controller_options(args.set),
             progress=not args.no_progress,
+            backend=args.backend,
+            address=args.address,
         )
-    except (ValueError, TypeError, FileNotFoundError) as err:
+    except (ValueError, TypeError, FileNotFoundError, ExecutorError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     demands = list(dict.fromkeys(r["demand"] for r in result.rows))

@@ -1,31 +1,68 @@
 """Run independent tasks in parallel processes (one libsumo simulation per process).
 
-:class:`LocalPool` is the default: a process pool of ``spawn``-ed workers, so no simulator or
-torch state is inherited from the parent. With ``workers=1`` tasks run in this process, one after
-the other. Results are yielded as tasks finish, so callers can stream them to disk.
+One small interface, ``executor.run(fn, tasks)``, yields an :class:`Outcome` per task as each
+finishes, so callers stream results to disk. Two backends:
+
+- :class:`LocalPool` (the default, no extra dependency): a process pool of ``spawn``-ed workers,
+  so no simulator or torch state is inherited from the parent. ``workers=1`` runs tasks in this
+  process, one after the other.
+- :class:`RayPool` (``pip install 'marl_tsc[ray]'``): the same tasks as Ray tasks with
+  ``num_cpus=1`` (one task per worker process at a time, never threads), on a local Ray instance
+  or a cluster (``address="auto"``, ``"host:port"`` or ``RAY_ADDRESS``).
+
+Both retry a failed task ``retries`` times, then report it as failed (never drop it). ``fn`` and
+the tasks must pickle: module-level functions and plain data.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import socket
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
+
+BACKENDS = ("local", "ray")
+RAY_INSTALL_HINT = "Ray is not installed: pip install 'marl_tsc[ray]' (or pip install ray)"
+CONNECT_TIMEOUT_S = 5.0
+
+
+class ExecutorError(RuntimeError):
+    """An executor cannot be built (unknown backend, Ray missing, cluster unreachable)."""
 
 
 @dataclass(frozen=True)
 class Outcome:
-    """One finished task: its ``result``, or the ``error`` message if it failed."""
+    """One finished task: its ``result``, or the ``error`` message if it failed (after retries);
+    ``attempts`` counts the tries."""
 
     task: Any
     result: Any = None
     error: str | None = None
+    attempts: int = 1
+
+
+class Executor(Protocol):
+    """What evaluation, replication and sweeps need from a backend."""
+
+    workers: int
+
+    def run(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Outcome]: ...
 
 
 def default_workers() -> int:
     return max(1, os.cpu_count() or 1)
+
+
+def _error(err: BaseException) -> str:
+    return f"{type(err).__name__}: {err}"
+
+
+def _check_count(name: str, value: Any, low: int) -> None:
+    if not isinstance(value, int) or isinstance(value, bool) or value < low:
+        raise ValueError(f"{name} must be an int >= {low}, got {value!r}")
 
 
 class LocalPool:
@@ -33,41 +70,154 @@ class LocalPool:
 
     Args:
         workers: number of processes (default: the number of CPU cores); 1 runs in-process.
+        retries: further tries of a task that raised, before it is reported as failed.
     """
 
-    def __init__(self, workers: int | None = None) -> None:
+    def __init__(self, workers: int | None = None, retries: int = 1) -> None:
         workers = default_workers() if workers is None else workers
-        if not isinstance(workers, int) or workers < 1:
-            raise ValueError(f"workers must be an int >= 1, got {workers!r}")
+        _check_count("workers", workers, 1)
+        _check_count("retries", retries, 0)
         self.workers = workers
+        self.retries = retries
 
     def run(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Outcome]:
         """Yield an :class:`Outcome` per task as each finishes (order of completion)."""
         tasks = list(tasks)
         if self.workers == 1:
             for task in tasks:
-                try:
-                    yield Outcome(task, fn(task))
-                except Exception as err:
-                    yield Outcome(task, error=f"{type(err).__name__}: {err}")
+                for attempt in range(1, self.retries + 2):
+                    try:
+                        yield Outcome(task, fn(task), attempts=attempt)
+                        break
+                    except Exception as err:
+                        if attempt > self.retries:
+                            yield Outcome(task, error=_error(err), attempts=attempt)
             return
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=self.workers, mp_context=context) as pool:
-            pending: dict[Future, Any] = {}
+            pending: dict[Future, tuple[Any, int]] = {}
             queue = iter(tasks)
+
+            def submit(task: Any, attempt: int) -> None:
+                pending[pool.submit(fn, task)] = (task, attempt)
+
             for task in queue:  # keep at most 2 tasks per worker in flight
-                pending[pool.submit(fn, task)] = task
+                submit(task, 1)
                 if len(pending) >= 2 * self.workers:
                     break
             while pending:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in done:
-                    task = pending.pop(future)
+                    task, attempt = pending.pop(future)
                     error = future.exception()
                     if error is None:
-                        yield Outcome(task, future.result())
+                        yield Outcome(task, future.result(), attempts=attempt)
+                    elif attempt <= self.retries:
+                        submit(task, attempt + 1)
+                        continue
                     else:
-                        yield Outcome(task, error=f"{type(error).__name__}: {error}")
+                        yield Outcome(task, error=_error(error), attempts=attempt)
                     following = next(queue, None)
                     if following is not None:
-                        pending[pool.submit(fn, following)] = following
+                        submit(following, 1)
+
+
+def _check_reachable(address: str) -> None:
+    """Fail within seconds, naming the address, when a ``host:port`` cannot be reached."""
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit():
+        raise ExecutorError(f"Ray address {address!r} is not 'auto' or host:port")
+    try:
+        with socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT_S):
+            pass
+    except OSError as err:
+        raise ExecutorError(
+            f"cannot reach a Ray cluster at {address} within {CONNECT_TIMEOUT_S:g} s ({err}); "
+            "start one with `ray start --head` or fix --address / RAY_ADDRESS"
+        ) from err
+
+
+def init_ray(address: str | None = None, workers: int | None = None) -> Any:
+    """Connect to Ray (or start a local instance with ``workers`` CPUs); returns the module.
+
+    An already initialised Ray (e.g. a test fixture's) is used as it is.
+    """
+    try:
+        import ray
+    except ImportError as err:
+        raise ExecutorError(RAY_INSTALL_HINT) from err
+    if ray.is_initialized():
+        return ray
+    address = address or os.environ.get("RAY_ADDRESS") or None
+    if address is None:
+        ray.init(num_cpus=workers or default_workers(), include_dashboard=False, log_to_driver=False)
+        return ray
+    if address != "auto":
+        _check_reachable(address)
+    try:
+        ray.init(address=address, log_to_driver=False)
+    except (ConnectionError, RuntimeError, ValueError) as err:
+        raise ExecutorError(f"cannot join the Ray cluster at {address!r}: {err}") from err
+    return ray
+
+
+class RayPool:
+    """Ray tasks, one CPU each: every task runs in a Ray worker process with its own simulation.
+
+    Args:
+        workers: CPUs of the local Ray instance started when none is running (default: cores);
+            ignored when joining a cluster, whose CPUs decide the parallelism.
+        address: ``"auto"``, ``"host:port"`` or None (``RAY_ADDRESS``, else a local instance).
+        retries: further tries of a task that raised or whose worker died.
+    """
+
+    def __init__(self, workers: int | None = None, address: str | None = None, retries: int = 1) -> None:
+        if workers is not None:
+            _check_count("workers", workers, 1)
+        _check_count("retries", retries, 0)
+        self.ray = init_ray(address, workers)
+        self.workers = int(self.ray.cluster_resources().get("CPU", workers or 1))
+        self.retries = retries
+
+    def run(self, fn: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Outcome]:
+        """Yield an :class:`Outcome` per task as each finishes (order of completion)."""
+        ray = self.ray
+        remote = ray.remote(num_cpus=1, max_retries=self.retries, retry_exceptions=True)(fn)
+        pending = {remote.remote(task): task for task in tasks}
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                task = pending.pop(ref)
+                try:
+                    yield Outcome(task, ray.get(ref))
+                except Exception as err:  # the task's own error, after Ray's retries
+                    cause = getattr(err, "cause", None) or err
+                    yield Outcome(task, error=_error(cause), attempts=self.retries + 1)
+
+
+def make_executor(
+    backend: str = "local", workers: int | None = None, address: str | None = None, retries: int = 1
+) -> LocalPool | RayPool:
+    """The executor for ``backend`` (``"local"`` or ``"ray"``); ExecutorError naming the valid
+    backends, or saying how to install Ray."""
+    if backend == "local":
+        if address is not None:
+            raise ExecutorError("--address needs --backend ray")
+        return LocalPool(workers, retries)
+    if backend == "ray":
+        return RayPool(workers, address, retries)
+    raise ExecutorError(f"unknown backend {backend!r}; expected one of {list(BACKENDS)}")
+
+
+def add_arguments(parser: Any) -> None:
+    """The command-line options every parallel command takes: ``--workers``, ``--backend``,
+    ``--address``."""
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: CPU cores)")
+    parser.add_argument(
+        "--backend", default="local", choices=BACKENDS, help="local process pool (default) or Ray"
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="Ray cluster to join: auto or host:port (default: RAY_ADDRESS, else a local Ray)",
+    )

@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from marl_tsc import evaluate as ev
-from marl_tsc.executor import LocalPool
+from marl_tsc.executor import ExecutorError, add_arguments, make_executor
 from marl_tsc.files import write_csv, write_json, write_text
 from marl_tsc.presets import load_preset
 from marl_tsc.stats import paired
@@ -96,6 +96,8 @@ def replicate(
     workers: int | None = None,
     quick: bool = False,
     progress: bool = True,
+    backend: str = "local",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """Run the whole replication into ``out``; returns the numbers written to ``results.json``."""
     started = time.perf_counter()
@@ -123,7 +125,8 @@ def replicate(
         for k, p in enumerate(TRAIN_PATTERNS)
     ]
     trained: dict[str, dict] = {}
-    for outcome in LocalPool(min(workers or 3, len(jobs))).run(train_job, jobs):
+    executor = make_executor(backend, min(workers or 3, len(jobs)), address)
+    for outcome in executor.run(train_job, jobs):
         if outcome.error is not None:
             raise RuntimeError(f"training on {outcome.task['pattern']} failed: {outcome.error}")
         trained[outcome.result["pattern"]] = outcome.result
@@ -147,6 +150,8 @@ def replicate(
         env_options=env_options,
         controller_options=options,
         progress=progress,
+        backend=backend,
+        address=address,
     )
     if evaluation.failures:
         raise RuntimeError(
@@ -394,7 +399,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--runs", type=int, default=100, help="evaluation runs per controller and pattern")
     parser.add_argument("--seed", type=int, default=0, help="experiment seed")
-    parser.add_argument("--workers", type=int, default=None, help="processes (default: CPU cores)")
+    add_arguments(parser)
     parser.add_argument("--quick", action="store_true", help=f"tiny budget for a smoke test: {QUICK}")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
@@ -408,8 +413,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.workers,
             args.quick,
             not args.no_progress,
+            args.backend,
+            args.address,
         )
-    except (ValueError, FileNotFoundError) as err:
+    except (ValueError, FileNotFoundError, ExecutorError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print("\nTable IV (ours / paper), queue / wait:")

@@ -1,0 +1,286 @@
+"""Experiment sweeps: one TOML file names networks, demands, controllers, training seeds and
+evaluation runs; every combination becomes tasks for the executor (local pool or Ray).
+
+    python -m marl_tsc.sweep experiments/sweeps/example.toml                 # local process pool
+    python -m marl_tsc.sweep experiments/sweeps/example.toml --backend ray   # Ray (local or cluster)
+
+Config keys (top level; all but ``nets`` optional)::
+
+    nets = ["single", "arterial3"]     # names, .sumocfg or .net.xml paths
+    demands = ["P1", "P3"]             # per named net (default P1..P4); a .sumocfg uses its own
+    controllers = ["max_pressure", "fixed", "dqn"]   # "dqn": one model per (net, demand, seed)
+    train_seeds = [0, 1]               # experiment seeds of the DQN models
+    preset = "robust"                  # the DQN preset (env options and hyper-parameters)
+    episodes = 50                      # training episodes (default: the preset's)
+    runs = 20                          # evaluation runs per controller and demand
+    eval_seed = 100000                 # SUMO seed of run 0 (run r: eval_seed + r)
+    [env]                              # env option overrides for training and evaluation
+    horizon = 900
+
+Stages: (1) train every DQN model (``models/{net}__{demand}__s{seed}.pt``; a finished model is
+skipped, an interrupted one resumes from its checkpoint); (2) evaluate every (net, demand) with
+every controller on the same seeds (``eval/{net}__{demand}/``: episodes.csv streamed as episodes
+finish, summary with 95% CIs, report). Re-running a sweep skips finished work. A failed task is
+retried once, then reported in ``sweep.md`` and by a non-zero exit code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from marl_tsc import evaluate as ev
+from marl_tsc import scenario as scenarios
+from marl_tsc.controllers import CONTROLLERS
+from marl_tsc.executor import ExecutorError, add_arguments, make_executor
+from marl_tsc.files import write_csv, write_json, write_text
+from marl_tsc.presets import load_preset
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+LEARNED = "dqn"
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """A parsed sweep file (see the module docstring for the keys)."""
+
+    nets: tuple[str, ...]
+    demands: tuple[str, ...] = ()
+    controllers: tuple[str, ...] = ("max_pressure", "fixed", "actuated", "delay_based")
+    train_seeds: tuple[int, ...] = (0,)
+    preset: str = "robust"
+    episodes: int | None = None
+    runs: int = 10
+    eval_seed: int = ev.EVALUATION_SEED
+    env: dict = field(default_factory=dict)
+
+
+def load_sweep(path: Path) -> SweepConfig:
+    """Read and check a sweep file; ValueError naming the file and the bad key or value."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"sweep file not found: {path}")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"{path} is not valid TOML: {err}") from err
+    allowed = set(SweepConfig.__dataclass_fields__)
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise ValueError(f"{path}: unknown key(s) {unknown}; expected some of {sorted(allowed)}")
+    if "nets" not in data:
+        raise ValueError(f"{path}: 'nets' is required (a list of network names or paths)")
+    lists = {"nets": str, "demands": str, "controllers": str, "train_seeds": int}
+    for key, kind in lists.items():
+        if key in data:
+            value = data[key]
+            if not isinstance(value, list) or not value or not all(isinstance(v, kind) for v in value):
+                raise ValueError(
+                    f"{path}: {key!r} must be a non-empty list of {kind.__name__}, got {value!r}"
+                )
+            data[key] = tuple(value)
+    for key in ("runs", "episodes", "eval_seed"):
+        if key in data and (not isinstance(data[key], int) or data[key] < (0 if key == "eval_seed" else 1)):
+            raise ValueError(f"{path}: {key!r} must be a positive int, got {data[key]!r}")
+    if "env" in data and not isinstance(data["env"], dict):
+        raise ValueError(f"{path}: [env] must be a table of env options")
+    config = SweepConfig(**data)
+    bad = [c for c in config.controllers if c not in CONTROLLERS]
+    if bad:
+        raise ValueError(f"{path}: unknown controller(s) {bad}; expected some of {list(CONTROLLERS)}")
+    load_preset(config.preset)  # names a bad preset now, not after training started
+    return config
+
+
+def _groups(config: SweepConfig) -> list[tuple[str, str | None, str]]:
+    """(net, demand for the env, label) per evaluated scenario."""
+    groups = []
+    for net in config.nets:
+        if scenarios.is_named(net):
+            groups += [(net, d, f"{net}__{d}") for d in config.demands or scenarios.PATTERNS]
+        elif scenarios.is_config(net):
+            name = Path(net).name.removesuffix(".sumocfg")
+            groups.append((net, None, name))
+        else:
+            raise ValueError(f"sweep net {net!r}: expected a network name or a .sumocfg path")
+    return groups
+
+
+def train_task(job: dict[str, Any]) -> dict[str, Any]:
+    """Worker: train (or resume) one model; returns its label and episodes trained."""
+    from marl_tsc.dqn import DQNConfig, TrainConfig, train
+
+    config = TrainConfig(
+        net=job["net"],
+        demand=job["demand"],
+        episodes=job["episodes"],
+        seed=job["seed"],
+        env_options=job["env_options"],
+        dqn=DQNConfig(**job["dqn"]),
+        checkpoint=Path(job["checkpoint"]),
+    )
+    start = time.perf_counter()
+    agent = train(config)
+    write_csv(Path(job["checkpoint"]).with_suffix(".csv"), agent.log)
+    return {"label": job["label"], "episodes": agent.episode, "wall_s": time.perf_counter() - start}
+
+
+def _finished(checkpoint: Path, episodes: int) -> bool:
+    if not checkpoint.exists():
+        return False
+    from marl_tsc.dqn import load_checkpoint
+
+    return load_checkpoint(checkpoint)["counters"]["episode"] >= episodes
+
+
+def run_sweep(
+    config: SweepConfig,
+    out: Path,
+    *,
+    backend: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run (or resume) a sweep into ``out``; returns the evaluation summaries and failures."""
+    started = time.perf_counter()
+    out = Path(out)
+    spec = load_preset(config.preset)
+    env_options = {**spec.env, **config.env}
+    episodes = config.episodes or spec.episodes
+    groups = _groups(config)
+    write_json(out / "sweep.json", asdict(config))
+
+    jobs = []
+    if LEARNED in config.controllers:
+        for net, demand, label in groups:
+            options = dict(env_options)
+            if scenarios.is_config(net) and "horizon" not in config.env:
+                options.pop("horizon", None)  # the scenario's own window
+            for seed in config.train_seeds:
+                checkpoint = out / "models" / f"{label}__s{seed}.pt"
+                job = {
+                    "label": f"{label}__s{seed}",
+                    "net": net,
+                    "demand": demand,
+                    "seed": seed,
+                    "episodes": episodes,
+                    "env_options": options,
+                    "dqn": asdict(replace(spec.dqn)),
+                    "checkpoint": str(checkpoint),
+                }
+                if not _finished(checkpoint, episodes):
+                    jobs.append(job)
+    executor = make_executor(backend, workers, address)
+    failures: list[dict] = []
+    for outcome in executor.run(train_task, jobs) if jobs else ():
+        if outcome.error is not None:
+            failures.append({"task": outcome.task["label"], "error": outcome.error})
+            print(f"training {outcome.task['label']} failed: {outcome.error}", file=sys.stderr)
+    train_wall = time.perf_counter() - started
+
+    failed_models = {f["task"] for f in failures}
+    results = []
+    for net, demand, label in groups:
+        controllers = [c for c in config.controllers if c != LEARNED]
+        controller_options = {}
+        if LEARNED in config.controllers:
+            for seed in config.train_seeds:
+                if f"{label}__s{seed}" in failed_models:
+                    continue
+                name = f"dqn_s{seed}"
+                controllers.append(name)
+                checkpoint = out / "models" / f"{label}__s{seed}.pt"
+                controller_options[name] = {"controller": LEARNED, "checkpoint": str(checkpoint)}
+        options = dict(env_options)
+        if scenarios.is_config(net) and "horizon" not in config.env:
+            options.pop("horizon", None)
+        evaluation = ev.evaluate(
+            net,
+            [demand] if demand else [],
+            controllers,
+            config.runs,
+            out / "eval" / label,
+            workers=workers,
+            seed=config.eval_seed,
+            reference=controllers[0],
+            env_options=options,
+            controller_options=controller_options,
+            progress=progress,
+            backend=backend,
+            address=address,
+        )
+        for failure in evaluation.failures:
+            failures.append({"task": f"{label}: {asdict(failure.task)}", "error": failure.error})
+        results += [{"scenario": label, **row} for row in evaluation.summary]
+    write_csv(out / "summary.csv", results)
+    wall = {"training": train_wall, "total": time.perf_counter() - started}
+    write_text(out / "sweep.md", _report(config, results, failures, wall, len(jobs), backend))
+    return {"summary": results, "failures": failures, "wall_s": wall, "trained": len(jobs)}
+
+
+def _report(
+    config: SweepConfig, rows: list[dict], failures: list[dict], wall: dict, trained: int, backend: str
+) -> str:
+    lines = [
+        "# Sweep",
+        "",
+        f"{len(config.nets)} network(s), controllers {list(config.controllers)}, training seeds "
+        f"{list(config.train_seeds)}, {config.runs} evaluation runs; backend {backend}; "
+        f"{trained} model(s) trained now; {wall['total']:.0f} s (training {wall['training']:.0f} s).",
+        "",
+        "| scenario | controller | avg_queue | avg_wait | delay |",
+        "|---|---|---|---|---|",
+    ]
+    cell = {(r["scenario"], r["controller"], r["metric"]): r for r in rows}
+    for scenario, controller in dict.fromkeys((r["scenario"], r["controller"]) for r in rows):
+        values = [cell.get((scenario, controller, m)) for m in ("avg_queue", "avg_wait", "delay")]
+        text = [f"{v['mean']:.2f} [{v['ci95_low']:.2f}, {v['ci95_high']:.2f}]" if v else "-" for v in values]
+        lines.append(f"| {scenario} | {controller} | " + " | ".join(text) + " |")
+    lines += ["", f"## Failed tasks (after retries): {len(failures)}", ""]
+    lines += [f"- {f['task']}: {f['error']}" for f in failures] or ["none"]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m marl_tsc.sweep",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("config", type=Path, help="sweep TOML file")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="output folder (default results/sweeps/<name>)"
+    )
+    add_arguments(parser)
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    try:
+        config = load_sweep(args.config)
+        out = args.out or Path("results") / "sweeps" / args.config.stem
+        result = run_sweep(
+            config,
+            out,
+            backend=args.backend,
+            workers=args.workers,
+            address=args.address,
+            progress=not args.no_progress,
+        )
+    except (ValueError, TypeError, FileNotFoundError, ExecutorError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print((out / "sweep.md").read_text())
+    return 1 if result["failures"] else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,155 @@
+"""Executors (local pool, Ray) and sweeps: retries, clear errors, resume, identical results."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from marl_tsc.executor import ExecutorError, LocalPool, make_executor
+from marl_tsc.sweep import load_sweep, run_sweep
+
+HAS_RAY = importlib.util.find_spec("ray") is not None
+
+
+def flaky(task: tuple[str, int]) -> int:
+    """Fails the first ``fails`` times it is called for a task (counted in a file), then squares."""
+    counter, fails = Path(task[0]), task[1]
+    calls = int(counter.read_text()) if counter.exists() else 0
+    counter.write_text(str(calls + 1))
+    if calls < fails:
+        raise RuntimeError(f"failure {calls + 1}")
+    return fails * fails
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_local_pool_retries_then_reports_failures(tmp_path, workers):
+    tasks = [(str(tmp_path / "a"), 0), (str(tmp_path / "b"), 1), (str(tmp_path / "c"), 5)]
+    outcomes = {Path(o.task[0]).name: o for o in LocalPool(workers, retries=1).run(flaky, tasks)}
+    assert sorted(outcomes) == ["a", "b", "c"]  # nothing dropped
+    assert (outcomes["a"].result, outcomes["a"].attempts) == (0, 1)
+    assert (outcomes["b"].result, outcomes["b"].attempts) == (1, 2)
+    assert outcomes["c"].error == "RuntimeError: failure 2" and outcomes["c"].attempts == 2
+
+
+def test_unknown_backend_and_misplaced_address():
+    with pytest.raises(ExecutorError, match=r"unknown backend 'dask'; expected one of \['local', 'ray'\]"):
+        make_executor("dask")
+    with pytest.raises(ExecutorError, match=r"--address needs --backend ray"):
+        make_executor("local", address="auto")
+
+
+def test_missing_ray_gives_an_install_hint(monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    with pytest.raises(ExecutorError, match=r"pip install 'marl_tsc\[ray\]'"):
+        make_executor("ray")
+
+
+@pytest.mark.skipif(not HAS_RAY, reason="ray is not installed")
+def test_unreachable_ray_address_fails_within_seconds(monkeypatch):
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    import ray
+
+    if ray.is_initialized():
+        pytest.skip("a Ray instance is already connected")
+    start = time.perf_counter()
+    with pytest.raises(ExecutorError, match=r"cannot reach a Ray cluster at 127\.0\.0\.1:9"):
+        make_executor("ray", address="127.0.0.1:9")
+    assert time.perf_counter() - start < 10
+
+
+SWEEP = """
+nets = ["single"]
+demands = ["P1"]
+controllers = ["max_pressure", "fixed"{extra}]
+train_seeds = [0]
+episodes = 1
+runs = 3
+[env]
+horizon = 120
+"""
+
+
+def _sweep(tmp_path: Path, extra: str = "") -> Path:
+    path = tmp_path / "sweep.toml"
+    path.write_text(SWEEP.format(extra=extra))
+    return path
+
+
+def _rows(path: Path) -> list[tuple]:
+    with path.open() as handle:
+        return sorted(tuple(v for k, v in r.items() if k != "wall_s") for r in csv.DictReader(handle))
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('nets = ["single"]\nrunz = 3', r"unknown key\(s\) \['runz'\]"),
+        ("runs = 3", r"'nets' is required"),
+        ('nets = ["single"]\ncontrollers = ["sotl"]', r"unknown controller\(s\) \['sotl'\]"),
+        ('nets = ["single"]\nruns = 0', r"'runs' must be a positive int"),
+        ('nets = "single"', r"'nets' must be a non-empty list of str"),
+        ('nets = ["single"]\npreset = "fast"', r"unknown preset 'fast'"),
+    ],
+)
+def test_bad_sweep_configs_are_named(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message):
+        load_sweep(path)
+
+
+def test_sweep_resumes_after_an_interrupt_with_the_same_results(tmp_path):
+    config = load_sweep(_sweep(tmp_path))
+    run_sweep(config, tmp_path / "a", workers=1, progress=False)
+    episodes = tmp_path / "a" / "eval" / "single__P1" / "episodes.csv"
+    complete = _rows(episodes)
+    assert len(complete) == 6
+    lines = episodes.read_text().splitlines()
+    episodes.write_text("\n".join(lines[:3]) + "\n" + lines[3][:10])  # killed mid-write
+    result = run_sweep(config, tmp_path / "a", workers=1, progress=False)
+    assert _rows(episodes) == complete
+    assert not result["failures"]
+
+
+@pytest.fixture(scope="session")
+def ray_instance():
+    if not HAS_RAY:
+        pytest.skip("ray is not installed")
+    import ray
+
+    tests = str(Path(__file__).resolve().parent)  # workers import this module's task functions
+    ray.init(
+        num_cpus=2,
+        include_dashboard=False,
+        log_to_driver=False,
+        runtime_env={"env_vars": {"PYTHONPATH": tests}},
+    )
+    yield ray
+    ray.shutdown()
+
+
+def test_ray_pool_runs_retries_and_reports(ray_instance, tmp_path):
+    tasks = [(str(tmp_path / "a"), 0), (str(tmp_path / "b"), 1), (str(tmp_path / "c"), 5)]
+    outcomes = {Path(o.task[0]).name: o for o in make_executor("ray", retries=1).run(flaky, tasks)}
+    assert outcomes["a"].result == 0 and outcomes["b"].result == 1
+    assert "failure 2" in outcomes["c"].error
+
+
+def test_sweep_on_ray_matches_the_local_pool(ray_instance, tmp_path):
+    import torch
+
+    config = load_sweep(_sweep(tmp_path, ', "dqn"'))
+    run_sweep(config, tmp_path / "local", workers=2, progress=False)
+    run_sweep(config, tmp_path / "ray", backend="ray", progress=False)
+    local, remote = (tmp_path / b / "eval" / "single__P1" / "episodes.csv" for b in ("local", "ray"))
+    assert _rows(local) == _rows(remote) and len(_rows(local)) == 9
+    weights = [
+        torch.load(tmp_path / b / "models" / "single__P1__s0.pt", weights_only=False)["q"]
+        for b in ("local", "ray")
+    ]
+    assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
