@@ -279,6 +279,9 @@ class TrainConfig:
         tensorboard: folder for TensorBoard scalars (queue, wait, return, loss, epsilon, SUMO
             seconds per wall second) and the resolved config; None: none written.
         progress: show a progress bar of episodes (``progress_position`` stacks several).
+        actors: 0 runs the simulation in this process; K > 0 runs K envs in actor processes
+            (:mod:`marl_tsc.rollouts`) on ``backend`` (``"local"`` or ``"ray"``, joining
+            ``address``), stepped in lockstep with one batched forward pass.
     """
 
     net: str = "single"
@@ -292,6 +295,9 @@ class TrainConfig:
     tensorboard: Path | None = None
     progress: bool = False
     progress_position: int = 0
+    actors: int = 0
+    backend: str = "local"
+    address: str | None = None
 
 
 COUNTERS = ("decisions", "updates", "sim_seconds", "last_target_update", "episode")
@@ -382,38 +388,35 @@ def agent_from_checkpoint(path: Path) -> Agent:
     return agent
 
 
-def _batch(env: Any, observations: dict, infos: dict) -> tuple[np.ndarray, np.ndarray]:
-    agents = env.possible_agents
+def _batch(agents: list[str], observations: dict, infos: dict) -> tuple[np.ndarray, np.ndarray]:
     obs = np.stack([observations[a] for a in agents]).astype(np.float32)
     mask = np.stack([infos[a]["action_mask"] for a in agents])
     return obs, mask
 
 
-def train(
-    config: TrainConfig,
-    on_episode: Callable[[dict], None] | None = None,
-    make_env: Callable[..., Any] | None = None,
-) -> Agent:
+def train(config: TrainConfig, on_episode: Callable[[dict], None] | None = None) -> Agent:
     """Train (or resume, when ``config.checkpoint`` exists) and return the agent.
 
     After every episode a log row is appended to ``agent.log`` (episode metrics, return,
     mean loss, epsilon, per-phase action counts, simulated seconds per wall second), passed to
-    ``on_episode``, and the checkpoint is written.
+    ``on_episode``, and the checkpoint is written. ``config.actors`` > 0 runs the simulations in
+    that many actor processes (:mod:`marl_tsc.rollouts`).
     """
     from marl_tsc.env import TrafficSignalEnv
+    from marl_tsc.rollouts import make_envs
 
     # seeding: one experiment seed fixes Python, numpy, torch and (per episode) SUMO
     random.seed(config.seed)
     np.random.seed(config.seed % 2**32)
     torch.set_num_threads(config.dqn.torch_threads)
-    make_env = make_env or TrafficSignalEnv
     routes = list(config.route_files) or None
-    env = make_env(
+    env_kwargs = dict(
         net=config.net, demand=config.demand, seed=config.seed, route_files=routes, **config.env_options
     )
-    agents = env.possible_agents
-    obs_dim = int(env.observation_space(agents[0]).shape[0])
-    n_actions = int(env.action_space(agents[0]).n)
+    probe = TrafficSignalEnv(**env_kwargs)  # spaces only: no simulation starts here
+    agents = probe.possible_agents
+    obs_dim = int(probe.observation_space(agents[0]).shape[0])
+    n_actions = int(probe.action_space(agents[0]).n)
     agent = Agent(obs_dim, n_actions, len(agents), config.dqn, config.seed)
     if config.checkpoint is not None and Path(config.checkpoint).exists():
         state = load_checkpoint(config.checkpoint)
@@ -425,27 +428,136 @@ def train(
 
     writer = _tensorboard(config)
     bar = _progress_bar(config, agent.episode)
+
+    def finished(row: dict) -> None:
+        agent.log.append(row)
+        if config.checkpoint is not None:
+            save_checkpoint(agent, config.checkpoint, {"train": _plain(config)})
+        if writer is not None:
+            for key in TENSORBOARD_SCALARS:
+                writer.add_scalar(f"train/{key}", row[key], row["episode"])
+            writer.flush()
+        bar.update(1)
+        bar.set_postfix(queue=f"{row['avg_queue']:.2f}", eps=f"{row['epsilon']:.2f}")
+        if on_episode is not None:
+            on_episode(row)
+
+    envs = make_envs(env_kwargs, config.actors, config.backend, config.address)
     try:
-        while agent.episode < config.episodes:
-            row = run_training_episode(env, agent, training_seed(config.seed, agent.episode))
-            agent.episode += 1
-            agent.log.append(row)
-            if config.checkpoint is not None:
-                save_checkpoint(agent, config.checkpoint, {"train": _plain(config)})
-            if writer is not None:
-                for key in TENSORBOARD_SCALARS:
-                    writer.add_scalar(f"train/{key}", row[key], row["episode"])
-                writer.flush()
-            bar.update(1)
-            bar.set_postfix(queue=f"{row['avg_queue']:.2f}", eps=f"{row['epsilon']:.2f}")
-            if on_episode is not None:
-                on_episode(row)
+        run_training(envs, agents, agent, config, finished)
     finally:
         bar.close()
         if writer is not None:
             writer.close()
-        env.close()
+        for env in envs:
+            env.close()
     return agent
+
+
+@dataclass
+class _Episode:
+    """One env's episode in progress."""
+
+    index: int
+    obs: np.ndarray
+    mask: np.ndarray
+    time: float
+    started: float
+    episode_return: float = 0.0
+    losses: list[float] = field(default_factory=list)
+    counts: np.ndarray | None = None
+
+
+def run_training(
+    envs: list[Any], agents: list[str], agent: Agent, config: TrainConfig, finished: Callable[[dict], None]
+) -> None:
+    """Act, store and learn on ``len(envs)`` = K envs in lockstep until ``config.episodes`` have
+    finished; ``finished(row)`` gets each episode's log row as it ends.
+
+    Each decision step: one batched forward pass over the K x N agents, the K envs step at once,
+    every env's transitions go to the replay buffer, then one learning step and the target
+    update check. An env whose episode ends starts the next episode number at once (seed
+    :func:`marl_tsc.seeds.training_seed`). With K = 1 this is the classic loop: act, step, store,
+    learn. With K > 1 the learner makes one update per K env steps, epsilon decays per decision
+    step (not per env step), and a resumed run restarts the episodes that were in flight.
+    """
+    next_index = agent.episode
+    running: dict[int, _Episode] = {}
+
+    def start(k: int) -> None:
+        nonlocal next_index
+        if next_index >= config.episodes:
+            return
+        envs[k].reset_async(training_seed(config.seed, next_index))
+        observations, infos = envs[k].wait()
+        obs, mask = _batch(agents, observations, infos)
+        now = next(iter(infos.values()))["time"]  # the scenario's begin (0, or e.g. 25200 s)
+        counts = np.zeros(agent.n_actions, dtype=np.int64)
+        running[k] = _Episode(next_index, obs, mask, now, time.perf_counter(), counts=counts)
+        next_index += 1
+
+    for k in range(len(envs)):
+        start(k)
+    n = len(agents)
+    while running:
+        active = sorted(running)
+        obs = np.concatenate([running[k].obs for k in active])
+        mask = np.concatenate([running[k].mask for k in active])
+        actions = agent.act(obs, mask)  # one forward pass for every agent of every env
+        agent.decisions += 1
+        for i, k in enumerate(active):
+            mine = actions[i * n : (i + 1) * n]
+            running[k].counts += np.bincount(mine, minlength=agent.n_actions)
+            envs[k].step_async({a: int(mine[j]) for j, a in enumerate(agents)})
+        ended = []
+        for i, k in enumerate(active):
+            episode = running[k]
+            observations, rewards, terminations, truncations, infos = envs[k].wait()
+            next_obs, next_mask = _batch(agents, observations, infos)
+            reward = np.array([rewards[a] for a in agents], dtype=np.float32)
+            terminated = np.array([terminations[a] for a in agents], dtype=np.float32)
+            agent.buffer.add(
+                episode.obs, actions[i * n : (i + 1) * n], reward, next_obs, terminated, next_mask
+            )
+            episode.episode_return += float(reward.mean())
+            episode.obs, episode.mask = next_obs, next_mask
+            now = next(iter(infos.values()))["time"]
+            agent.sim_seconds += now - episode.time
+            episode.time = now
+            if all(truncations[a] or terminations[a] for a in agents):
+                ended.append((k, infos))
+
+        if len(agent.buffer) >= config.dqn.batch_size:
+            batch = agent.buffer.sample(config.dqn.batch_size, agent.rng)
+            loss = learn_step(agent.q, agent.target, agent.optimizer, batch, config.dqn)
+            agent.updates += 1
+            for k in active:
+                running[k].losses.append(loss)
+        if agent.sim_seconds - agent.last_target_update >= config.dqn.target_update_seconds:
+            agent.target.load_state_dict(agent.q.state_dict())
+            agent.last_target_update = agent.sim_seconds
+
+        for k, infos in ended:
+            episode = running.pop(k)
+            agent.episode += 1
+            finished(_log_row(agent, episode, next(iter(infos.values()))["episode"]))
+            start(k)
+
+
+def _log_row(agent: Agent, episode: _Episode, metrics: dict) -> dict[str, float]:
+    wall = time.perf_counter() - episode.started
+    row = {
+        "episode": episode.index,
+        **metrics,
+        "return": episode.episode_return,
+        "loss": float(np.mean(episode.losses)) if episode.losses else math.nan,
+        "epsilon": epsilon(agent.decisions, agent.config),
+        "decisions": float(agent.decisions),
+        "sim_seconds_per_s": metrics["seconds"] / wall,
+        "wall_s": wall,
+    }
+    row |= {f"action_{k}": int(c) for k, c in enumerate(episode.counts)}
+    return row
 
 
 TENSORBOARD_SCALARS = ("avg_queue", "avg_wait", "time_loss", "return", "loss", "epsilon", "sim_seconds_per_s")
@@ -474,56 +586,6 @@ def _progress_bar(config: TrainConfig, done: int) -> Any:
         position=config.progress_position,
         leave=True,
     )
-
-
-def run_training_episode(env: Any, agent: Agent, sumo_seed: int) -> dict[str, float]:
-    """One episode of acting, storing and learning; returns the episode's log row."""
-    config = agent.config
-    start = time.perf_counter()
-    observations, infos = env.reset(seed=sumo_seed)
-    obs, mask = _batch(env, observations, infos)
-    episode_return, losses = 0.0, []
-    counts = np.zeros(agent.n_actions, dtype=np.int64)
-    time_before = next(iter(infos.values()))["time"]  # the scenario's begin (0, or e.g. 25200 s)
-    while env.agents:
-        actions = agent.act(obs, mask)
-        agent.decisions += 1
-        counts += np.bincount(actions, minlength=agent.n_actions)
-        observations, rewards, terminations, _, infos = env.step(
-            {a: int(actions[i]) for i, a in enumerate(env.possible_agents)}
-        )
-        next_obs, next_mask = _batch(env, observations, infos)
-        reward = np.array([rewards[a] for a in env.possible_agents], dtype=np.float32)
-        terminated = np.array([terminations[a] for a in env.possible_agents], dtype=np.float32)
-        agent.buffer.add(obs, actions, reward, next_obs, terminated, next_mask)
-        episode_return += float(reward.mean())
-        obs, mask = next_obs, next_mask
-
-        if len(agent.buffer) >= config.batch_size:
-            batch = agent.buffer.sample(config.batch_size, agent.rng)
-            losses.append(learn_step(agent.q, agent.target, agent.optimizer, batch, config))
-            agent.updates += 1
-        now = next(iter(infos.values()))["time"]
-        agent.sim_seconds += now - time_before
-        time_before = now
-        if agent.sim_seconds - agent.last_target_update >= config.target_update_seconds:
-            agent.target.load_state_dict(agent.q.state_dict())
-            agent.last_target_update = agent.sim_seconds
-
-    metrics = next(iter(infos.values()))["episode"]
-    wall = time.perf_counter() - start
-    row = {
-        "episode": agent.episode,
-        **metrics,
-        "return": episode_return,
-        "loss": float(np.mean(losses)) if losses else math.nan,
-        "epsilon": epsilon(agent.decisions, config),
-        "decisions": float(agent.decisions),
-        "sim_seconds_per_s": metrics["seconds"] / wall,
-        "wall_s": wall,
-    }
-    row |= {f"action_{k}": int(c) for k, c in enumerate(counts)}
-    return row
 
 
 def _plain(config: TrainConfig) -> dict[str, Any]:

@@ -31,6 +31,7 @@ from typing import Any
 
 from marl_tsc import evaluate as ev
 from marl_tsc import scenario as scenarios
+from marl_tsc.executor import ExecutorError, add_arguments
 from marl_tsc.files import write_csv
 from marl_tsc.presets import load_preset
 from marl_tsc.signal import is_paper_layout
@@ -51,6 +52,9 @@ def run(
     observation: str | None = None,
     progress: bool = True,
     route_files: Sequence[str] = (),
+    actors: int = 0,
+    backend: str = "local",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """Train, evaluate and report; returns the evaluation summary rows and file paths."""
     from marl_tsc.dqn import TrainConfig, load_checkpoint, train
@@ -89,6 +93,9 @@ def run(
         checkpoint=checkpoint,
         tensorboard=out / "tensorboard",
         progress=progress,
+        actors=actors,
+        backend=backend,
+        address=address,
     )
     agent = train(config)
     write_csv(out / "training.csv", agent.log)
@@ -112,6 +119,8 @@ def run(
         env_options=env_options,
         controller_options=options,
         progress=progress,
+        backend=backend,
+        address=address,
     )
     return {
         "controllers": controllers,
@@ -145,7 +154,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="experiment seed")
     parser.add_argument("--out", type=Path, default=None, help="output folder")
     parser.add_argument("--preset", default="robust", help="preset name or .toml path (default robust)")
-    parser.add_argument("--workers", type=int, default=None, help="evaluation processes (default: cores)")
+    add_arguments(parser)
+    parser.add_argument(
+        "--actors", type=int, default=0, help="training env processes (default 0: in this process)"
+    )
     parser.add_argument("--horizon", type=int, default=None, help="episode length in s (default: preset's)")
     parser.add_argument("--observation", default=None, help="observation name (default: preset's)")
     parser.add_argument("--no-progress", action="store_true")
@@ -165,8 +177,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.observation,
             not args.no_progress,
             args.routes,
+            args.actors,
+            args.backend,
+            args.address,
         )
-    except (ValueError, TypeError, FileNotFoundError) as err:
+    except (ValueError, TypeError, FileNotFoundError, ExecutorError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(

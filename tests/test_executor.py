@@ -116,23 +116,6 @@ def test_sweep_resumes_after_an_interrupt_with_the_same_results(tmp_path):
     assert not result["failures"]
 
 
-@pytest.fixture(scope="session")
-def ray_instance():
-    if not HAS_RAY:
-        pytest.skip("ray is not installed")
-    import ray
-
-    tests = str(Path(__file__).resolve().parent)  # workers import this module's task functions
-    ray.init(
-        num_cpus=2,
-        include_dashboard=False,
-        log_to_driver=False,
-        runtime_env={"env_vars": {"PYTHONPATH": tests}},
-    )
-    yield ray
-    ray.shutdown()
-
-
 def test_ray_pool_runs_retries_and_reports(ray_instance, tmp_path):
     tasks = [(str(tmp_path / "a"), 0), (str(tmp_path / "b"), 1), (str(tmp_path / "c"), 5)]
     outcomes = {Path(o.task[0]).name: o for o in make_executor("ray", retries=1).run(flaky, tasks)}

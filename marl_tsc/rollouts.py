@@ -1,0 +1,170 @@
+"""Environments for the trainer, in this process or in actor processes.
+
+The trainer (:func:`marl_tsc.dqn.train`) drives K environments through one small interface:
+``reset_async(seed)`` / ``step_async(actions)`` start work, ``wait()`` returns its result (what
+``env.reset`` / ``env.step`` return). Sending to every actor before waiting on any lets K
+simulations run at once while the learner does one batched forward pass for all K x N agents.
+
+| class          | where the simulation runs                          | made by ``make_envs``   |
+|----------------|----------------------------------------------------|-------------------------|
+| :class:`InlineEnv` | this process (the default, ``actors=0``)       | ``actors=0``            |
+| :class:`ProcessEnv`| a spawned actor process, one per env           | ``actors=K, backend="local"`` |
+| :class:`RayEnv`    | a Ray actor (``num_cpus=1``), one per env      | ``actors=K, backend="ray"``   |
+
+Every actor holds one libsumo simulation (one per process, as libsumo requires). Weights never
+travel: actions are chosen by the learner, so every actor always acts with the current network.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+from typing import Any
+
+
+class InlineEnv:
+    """An env in this process behind the async interface (work happens in ``*_async``)."""
+
+    def __init__(self, env_kwargs: dict[str, Any]) -> None:
+        from marl_tsc.env import TrafficSignalEnv
+
+        self.env = TrafficSignalEnv(**env_kwargs)
+        self._result: Any = None
+
+    def reset_async(self, seed: int) -> None:
+        self._result = self.env.reset(seed=seed)
+
+    def step_async(self, actions: dict[str, int]) -> None:
+        self._result = self.env.step(actions)
+
+    def wait(self) -> Any:
+        result, self._result = self._result, None
+        return result
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def _serve(conn: Any, env_kwargs: dict[str, Any]) -> None:
+    """Actor process: one env, commands from the learner until "close"; errors go back."""
+    from marl_tsc.env import TrafficSignalEnv
+
+    env, broken = None, None
+    try:
+        env = TrafficSignalEnv(**env_kwargs)
+    except Exception as err:
+        broken = f"{type(err).__name__}: {err}"
+    try:
+        while True:
+            command, argument = conn.recv()
+            if command == "close":
+                break
+            if broken is not None:
+                conn.send(("error", broken))
+                continue
+            try:
+                result = env.reset(seed=argument) if command == "reset" else env.step(argument)
+                conn.send(("ok", result))
+            except Exception as err:
+                conn.send(("error", f"{type(err).__name__}: {err}"))
+    except (EOFError, KeyboardInterrupt):
+        pass
+    finally:
+        if env is not None:
+            env.close()
+        conn.close()
+
+
+class ProcessEnv:
+    """An env in a spawned actor process, driven over a pipe."""
+
+    def __init__(self, env_kwargs: dict[str, Any]) -> None:
+        context = multiprocessing.get_context("spawn")
+        self._conn, child = context.Pipe()
+        self._process = context.Process(target=_serve, args=(child, env_kwargs), daemon=True)
+        self._process.start()
+        child.close()
+
+    def reset_async(self, seed: int) -> None:
+        self._conn.send(("reset", seed))
+
+    def step_async(self, actions: dict[str, int]) -> None:
+        self._conn.send(("step", actions))
+
+    def wait(self) -> Any:
+        try:
+            status, result = self._conn.recv()
+        except (EOFError, OSError) as err:
+            raise RuntimeError(f"actor process {self._process.pid} died ({err})") from err
+        if status == "error":
+            raise RuntimeError(f"actor process {self._process.pid}: {result}")
+        return result
+
+    def close(self) -> None:
+        with contextlib.suppress(BrokenPipeError, OSError):
+            self._conn.send(("close", None))
+        self._process.join(timeout=10)
+        if self._process.is_alive():
+            self._process.kill()
+        self._conn.close()
+
+
+class _EnvServer:
+    """The Ray actor class: one env per actor."""
+
+    def __init__(self, env_kwargs: dict[str, Any]) -> None:
+        from marl_tsc.env import TrafficSignalEnv
+
+        self.env = TrafficSignalEnv(**env_kwargs)
+
+    def reset(self, seed: int) -> Any:
+        return self.env.reset(seed=seed)
+
+    def step(self, actions: dict[str, int]) -> Any:
+        return self.env.step(actions)
+
+    def close(self) -> None:
+        self.env.close()
+
+
+class RayEnv:
+    """An env in a Ray actor with one CPU (a process of its own; no threaded or async actor)."""
+
+    def __init__(self, env_kwargs: dict[str, Any], ray: Any) -> None:
+        self.ray = ray
+        self.actor = ray.remote(num_cpus=1)(_EnvServer).remote(env_kwargs)
+        self._ref: Any = None
+
+    def reset_async(self, seed: int) -> None:
+        self._ref = self.actor.reset.remote(seed)
+
+    def step_async(self, actions: dict[str, int]) -> None:
+        self._ref = self.actor.step.remote(actions)
+
+    def wait(self) -> Any:
+        ref, self._ref = self._ref, None
+        return self.ray.get(ref)
+
+    def close(self) -> None:
+        try:
+            self.ray.get(self.actor.close.remote())
+        finally:
+            self.ray.kill(self.actor)
+
+
+def make_envs(
+    env_kwargs: dict[str, Any], actors: int = 0, backend: str = "local", address: str | None = None
+) -> list[Any]:
+    """``actors=0``: one :class:`InlineEnv`; ``actors=K``: K actor envs on ``backend``."""
+    if not isinstance(actors, int) or isinstance(actors, bool) or actors < 0:
+        raise ValueError(f"actors must be an int >= 0, got {actors!r}")
+    if actors == 0:
+        return [InlineEnv(env_kwargs)]
+    if backend == "local":
+        return [ProcessEnv(env_kwargs) for _ in range(actors)]
+    if backend == "ray":
+        from marl_tsc.executor import init_ray
+
+        ray = init_ray(address, actors + 1)
+        return [RayEnv(env_kwargs, ray) for _ in range(actors)]
+    raise ValueError(f"unknown backend {backend!r}; expected 'local' or 'ray'")

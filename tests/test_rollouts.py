@@ -1,0 +1,60 @@
+"""Parallel rollouts: K actor processes step envs for one learner; K = 1 equals the trainer."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from marl_tsc.dqn import DQNConfig, TrainConfig, train
+from marl_tsc.rollouts import ProcessEnv
+
+
+def _train(**extra) -> tuple[list[dict], dict]:
+    config = TrainConfig(
+        net="single",
+        demand="P1",
+        episodes=2,
+        seed=5,
+        env_options={"horizon": 200, "delta": 5},
+        dqn=DQNConfig(optimizer="adam", learning_rate=1e-3, batch_size=16, gamma=0.99),
+        **extra,
+    )
+    agent = train(config)
+    drop = {"wall_s", "sim_seconds_per_s"}
+    return [{k: v for k, v in r.items() if k not in drop} for r in agent.log], agent.q.state_dict()
+
+
+def _same(a: tuple[list[dict], dict], b: tuple[list[dict], dict]) -> bool:
+    return a[0] == b[0] and all(torch.equal(a[1][k], b[1][k]) for k in a[1])
+
+
+@pytest.fixture(scope="module")
+def inline():
+    return _train()
+
+
+def test_one_actor_process_matches_the_in_process_trainer(inline):
+    assert _same(_train(actors=1), inline)
+
+
+def test_one_ray_actor_matches_the_in_process_trainer(inline, ray_instance):
+    assert _same(_train(actors=1, backend="ray"), inline)
+
+
+def test_two_actors_run_every_episode_once():
+    config = TrainConfig(
+        net="single", demand="P1", episodes=3, seed=5, env_options={"horizon": 200}, actors=2
+    )
+    log = train(config).log
+    assert sorted(r["episode"] for r in log) == [0, 1, 2]
+    assert all(r["seconds"] == 200.0 for r in log)
+
+
+def test_an_actor_reports_the_envs_error():
+    env = ProcessEnv({"net": "nowhere"})
+    try:
+        env.reset_async(0)
+        with pytest.raises(RuntimeError, match=r"actor process \d+: ValueError: unknown net 'nowhere'"):
+            env.wait()
+    finally:
+        env.close()
