@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import numbers
 import os
+import shutil
+import tempfile
+import time
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, ClassVar
@@ -165,6 +168,12 @@ class TrafficSignalEnv(ParallelEnv):
     state of the traffic, so learners should bootstrap through it. At the end every agent's info
     holds ``"episode"``: the metrics of :mod:`marl_tsc.metrics`, and the simulation is closed.
 
+    ## Rendering
+    ``render_mode="human"`` runs the same simulation in sumo-gui (through TraCI: libsumo has no
+    GUI) and shows it live; ``"rgb_array"`` does the same and ``render()`` returns the view at
+    the end of the last step, (height, width, 3) uint8, starting Xvfb when there is no display.
+    Both are slower than the default (None: libsumo, no GUI); the traffic is the same.
+
     ## Infos
     Every step, per agent: ``action_mask``, ``phase`` (index of the current green; -1 while a
     SUMO program runs the lights), ``time`` (simulation seconds).
@@ -176,6 +185,7 @@ class TrafficSignalEnv(ParallelEnv):
     - ``seed``: SUMO seed of the first episode; ``reset(seed=s)`` sets it for that episode, and
       ``reset()`` without a seed uses ``seed + number of earlier resets``.
     - ``route_files``: route files for a network given as a path.
+    - ``render_mode``: None (default), ``"human"`` or ``"rgb_array"`` (see Rendering).
     - options of :class:`EnvOptions`: ``delta``, ``yellow``, ``horizon``, ``phases``,
       ``observation``, ``reward``, ``time_to_teleport``, ``sumo_args``, ``sumo_program``,
       ``additional_files``.
@@ -184,7 +194,11 @@ class TrafficSignalEnv(ParallelEnv):
     and the end of its episode (a second raises :class:`marl_tsc.sim.SimulationAlreadyRunning`).
     """
 
-    metadata: ClassVar[dict] = {"name": "marl_tsc_v0", "render_modes": [], "is_parallelizable": True}
+    metadata: ClassVar[dict] = {
+        "name": "marl_tsc_v0",
+        "render_modes": ["human", "rgb_array"],
+        "is_parallelizable": True,
+    }
 
     def __init__(
         self,
@@ -192,6 +206,7 @@ class TrafficSignalEnv(ParallelEnv):
         demand: str | None = "P1",
         seed: int = 0,
         route_files: list[str | os.PathLike] | None = None,
+        render_mode: str | None = None,
         **options: Any,
     ) -> None:
         unknown = sorted(set(options) - set(OPTION_NAMES))
@@ -199,6 +214,13 @@ class TrafficSignalEnv(ParallelEnv):
             raise TypeError(f"unknown env option(s) {unknown}; expected some of {list(OPTION_NAMES)}")
         if not isinstance(seed, numbers.Integral) or isinstance(seed, bool):
             raise TypeError(f"seed must be an int, got {seed!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"unsupported render_mode {render_mode!r}; supported: {self.metadata['render_modes']} or None"
+            )
+        self.render_mode = render_mode
+        self._frames: Path | None = None  # rgb_array: folder of sumo-gui screenshots
+        self._frame_count = 0
         for name in ("sumo_args", "additional_files"):
             if isinstance(options.get(name), list):
                 options[name] = tuple(options[name])
@@ -260,6 +282,12 @@ class TrafficSignalEnv(ParallelEnv):
         """Start a new episode; returns (observations, infos)."""
         del options
         self._close_sim()
+        if self.render_mode == "rgb_array":
+            from marl_tsc.display import ensure_display
+
+            ensure_display()
+            if self._frames is None:
+                self._frames = Path(tempfile.mkdtemp(prefix="marl_tsc_frames_"))
         self.episode_seed = int(seed) if seed is not None else self._base_seed + self._resets
         self._resets += 1
         config = SimConfig(
@@ -272,6 +300,7 @@ class TrafficSignalEnv(ParallelEnv):
             queue_lanes=self._queue_lanes,
             time_to_teleport=self.options.time_to_teleport,
             extra_args=self.options.sumo_args,
+            gui=self.render_mode is not None,
             additional_files=(
                 *self.scenario.additional_files,
                 *(Path(f) for f in self.options.additional_files),
@@ -343,6 +372,31 @@ class TrafficSignalEnv(ParallelEnv):
     def close(self) -> None:
         self._close_sim()
         self.agents = []
+        if self._frames is not None:
+            shutil.rmtree(self._frames, ignore_errors=True)
+            self._frames = None
+
+    def render(self) -> np.ndarray | None:
+        """``"human"``: sumo-gui shows the simulation live; returns None. ``"rgb_array"``: the
+        view at the end of the last step as an RGB array, shape (height, width, 3), uint8
+        (sumo-gui screenshots on a virtual display when there is no screen); None before the
+        first step."""
+        if self.render_mode != "rgb_array" or self._frame_count == 0:
+            return None
+        path = self._frames / f"frame{self._frame_count}.png"
+        deadline = time.monotonic() + 10.0
+        while True:  # sumo-gui writes the file from its drawing thread
+            try:
+                from matplotlib.image import imread
+
+                image = imread(path)
+                break
+            except (OSError, SyntaxError, ValueError):
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f"sumo-gui wrote no frame {path} within 10 s") from None
+                time.sleep(0.02)
+        rgb = image[..., :3]
+        return (rgb * 255).round().astype(np.uint8) if rgb.dtype != np.uint8 else rgb
 
     def state(self) -> np.ndarray:
         """Global state for centralised critics: halting vehicles on every watched lane (all
@@ -407,7 +461,10 @@ class TrafficSignalEnv(ParallelEnv):
         end = self._begin + self.horizon
         now = self._sim.time()
         steps = max(0, min(seconds, round(end - now)))
-        for _ in range(steps):
+        for second in range(steps):
+            if self.render_mode == "rgb_array" and second == steps - 1:
+                self._frame_count += 1  # the step's last second carries the screenshot
+                self._sim.screenshot(self._frames / f"frame{self._frame_count}.png")
             self._metrics.add(self._sim.step())
         for machine, yellow in zip(self._machines.values(), in_yellow, strict=True):
             if not yellow:

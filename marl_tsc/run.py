@@ -31,10 +31,12 @@ from typing import Any
 
 from marl_tsc import evaluate as ev
 from marl_tsc import scenario as scenarios
+from marl_tsc.display import DisplayError
 from marl_tsc.executor import ExecutorError, add_arguments
 from marl_tsc.files import write_csv
 from marl_tsc.presets import load_preset
 from marl_tsc.signal import is_paper_layout
+from marl_tsc.sim import SimulationError, gui_binary
 
 BASELINES = ("max_pressure", "fixed", "green_wave", "actuated", "delay_based")
 
@@ -160,9 +162,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--horizon", type=int, default=None, help="episode length in s (default: preset's)")
     parser.add_argument("--observation", default=None, help="observation name (default: preset's)")
+    parser.add_argument(
+        "--gui", action="store_true", help="after evaluating, watch the trained agents in sumo-gui"
+    )
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     demand = args.demand or ("P1" if scenarios.is_named(args.net) else None)
+    if args.gui:
+        try:
+            gui_binary()  # no display or no sumo-gui: say so before training, not after
+        except SimulationError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
     try:
         result = run(
             args.net,
@@ -192,6 +203,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     labels = list(dict.fromkeys(s["demand"] for s in result["summary"]))
     for metric in ("avg_queue", "avg_wait", "delay"):
         print(f"\n{metric}\n" + ev.summary_table(result["summary"], result["controllers"], labels, metric))
+    if args.gui:
+        from marl_tsc.watch import watch
+
+        try:
+            watch(checkpoint=result["out"] / "model.pt", seed=ev.EVALUATION_SEED)
+        except (SimulationError, DisplayError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
     print(
         f"\nfiles: {result['out']}  (training {result['wall_s']['training']:.0f} s, "
         f"evaluation {result['wall_s']['evaluation']:.0f} s)"

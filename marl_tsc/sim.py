@@ -1,4 +1,4 @@
-"""The simulator layer: the only module of marl_tsc that imports libsumo.
+"""The simulator layer: the only module of marl_tsc that imports libsumo (and TraCI).
 
 One :class:`Simulation` wraps one libsumo simulation. libsumo holds a single simulation per process
 and silently replaces a running one when started again, so :meth:`Simulation.start` refuses to start
@@ -9,11 +9,15 @@ Every simulated second is read through subscriptions (:meth:`Simulation.step`: t
 one value per incoming edge); per-lane arrays are read only at decision steps
 (:meth:`Simulation.read_lanes`), in a fixed lane order.
 Nothing happens at import time: libsumo is imported, and SUMO_HOME resolved, on the first start.
+
+``SimConfig.gui=True`` runs the same simulation in sumo-gui through TraCI instead (libsumo has no
+GUI): the same commands, reads and results, slower; for watching and recording.
 """
 
 from __future__ import annotations
 
 import os
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
@@ -64,6 +68,36 @@ def _libsumo() -> ModuleType:
     import libsumo
 
     return libsumo
+
+
+def _traci() -> ModuleType:
+    sumo_home()
+    import traci
+
+    return traci
+
+
+def gui_binary() -> Path:
+    """The sumo-gui executable (SUMO_HOME/bin, the eclipse-sumo wheel, or PATH); SimulationError
+    saying what to install when there is none, or no display to show it on."""
+    candidates = [sumo_home() / "bin" / "sumo-gui"]
+    try:
+        import sumo  # the eclipse-sumo wheel
+
+        candidates.append(Path(sumo.SUMO_HOME) / "bin" / "sumo-gui")
+    except ImportError:
+        pass
+    found = next((c for c in candidates if c.exists()), None) or shutil.which("sumo-gui")
+    if found is None:
+        raise SimulationError(
+            "sumo-gui not found: install the eclipse-sumo wheel (it ships sumo-gui) or SUMO itself"
+        )
+    if not os.environ.get("DISPLAY"):
+        raise SimulationError(
+            "sumo-gui needs a display: set DISPLAY, or run headless under `xvfb-run -a ...` "
+            "(Debian/Ubuntu: apt-get install xvfb); render_mode='rgb_array' starts Xvfb itself"
+        )
+    return Path(found)
 
 
 _live: Simulation | None = None
@@ -124,6 +158,8 @@ class SimConfig:
         time_to_teleport: seconds a vehicle may stand before SUMO teleports it; -1 never.
         additional_files: ``.add.xml`` files (detectors, signal programs).
         extra_args: further SUMO command-line arguments, passed unchanged.
+        gui: run in sumo-gui through TraCI (same simulation, for watching) instead of libsumo.
+        window: sumo-gui window size in pixels (width, height).
     """
 
     net_file: Path
@@ -136,6 +172,8 @@ class SimConfig:
     time_to_teleport: float = -1
     additional_files: tuple[Path, ...] = ()
     extra_args: tuple[str, ...] = field(default=())
+    gui: bool = False
+    window: tuple[int, int] = (800, 600)
 
     def command(self) -> list[str]:
         cmd = [
@@ -170,8 +208,8 @@ class Simulation:
     # -- lifecycle ---------------------------------------------------------------------------
     def start(self) -> Simulation:
         global _live
-        libsumo = _libsumo()
-        if _live is not None or libsumo.simulation.isLoaded():
+        libsumo = _traci() if self.config.gui else _libsumo()
+        if _live is not None or (not self.config.gui and libsumo.simulation.isLoaded()):
             raise SimulationAlreadyRunning(
                 "a libsumo simulation is already running in this process; close it first "
                 "(libsumo holds one simulation per process: use separate processes for parallel runs)"
@@ -179,12 +217,15 @@ class Simulation:
         for path in (self.config.net_file, *self.config.route_files, *self.config.additional_files):
             if not Path(path).is_file():
                 raise FileNotFoundError(f"SUMO input file not found: {path}")
+        command = self.config.command()
+        if self.config.gui:
+            width, height = self.config.window
+            command = [str(gui_binary()), *command[1:], "--start", "--quit-on-end"]
+            command += ["--window-size", f"{width},{height}", "--delay", "0"]
         try:
-            libsumo.start(self.config.command())
-        except libsumo.TraCIException as err:
-            raise SimulationError(
-                f"SUMO could not start with {' '.join(self.config.command())}: {err}"
-            ) from err
+            libsumo.start(command)
+        except (libsumo.TraCIException, getattr(libsumo, "FatalTraCIError", RuntimeError)) as err:
+            raise SimulationError(f"SUMO could not start with {' '.join(command)}: {err}") from err
         _live = self
         self._sumo = libsumo
         try:
@@ -204,6 +245,8 @@ class Simulation:
         if self._sumo is not None:
             try:
                 self._sumo.close()
+            except getattr(self._sumo, "FatalTraCIError", ()) as err:  # sumo-gui already closed
+                del err
             finally:
                 self._sumo = None
                 if _live is self:
@@ -230,8 +273,8 @@ class Simulation:
         sumo = self._api()
         try:
             sumo.simulationStep()
-        except sumo.TraCIException as err:
-            raise SimulationError(f"SUMO failed during a step: {err}") from err
+        except (sumo.TraCIException, getattr(sumo, "FatalTraCIError", RuntimeError)) as err:
+            raise SimulationError(f"SUMO failed during a step (sumo-gui closed?): {err}") from err
         return self.counts()
 
     def counts(self) -> StepCounts:
@@ -285,6 +328,13 @@ class Simulation:
             sumo.trafficlight.setProgram(tls_id, program_id)
         except sumo.TraCIException as err:
             raise SimulationError(f"traffic light {tls_id!r} has no program {program_id!r}: {err}") from err
+
+    def screenshot(self, path: Path) -> None:
+        """sumo-gui only: save the view as a PNG at ``path`` during the next simulated second."""
+        if not self.config.gui:
+            raise SimulationError("screenshots need the sumo-gui simulation (SimConfig.gui=True)")
+        width, height = self.config.window
+        self._api().gui.screenshot("View #0", str(path), width, height)
 
     def signal_state(self, tls_id: str) -> str:
         """The signal state SUMO shows now at ``tls_id``."""

@@ -1,0 +1,68 @@
+"""Rendering: sumo-gui through TraCI gives the same episode as libsumo; headless frames."""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+from marl_tsc.env import TrafficSignalEnv
+from marl_tsc.run import main as run_main
+from marl_tsc.sim import SimulationError
+
+HEADLESS_OK = bool(os.environ.get("DISPLAY")) or shutil.which("Xvfb") is not None
+needs_display = pytest.mark.skipif(not HEADLESS_OK, reason="no DISPLAY and no Xvfb")
+
+ACTIONS = [1, 1, 0, 2, 3, 3, 0]
+
+
+def _episode(render_mode):
+    env = TrafficSignalEnv(net="single", demand="P1", horizon=70, render_mode=render_mode)
+    frames, observations = [], []
+    try:
+        obs, _ = env.reset(seed=4)
+        observations.append(obs["C"])
+        for action in ACTIONS:
+            obs, *_ = env.step({"C": action})
+            observations.append(obs["C"])
+            frames.append(env.render())
+            if not env.agents:
+                break
+        return env.metrics if env.agents else None, observations, frames
+    finally:
+        env.close()
+
+
+@needs_display
+def test_rgb_array_frames_change_and_the_traffic_equals_the_fast_path():
+    _, fast, none_frames = _episode(None)
+    assert all(f is None for f in none_frames)
+    _, gui, frames = _episode("rgb_array")
+    assert [o.tolist() for o in gui] == [o.tolist() for o in fast]  # same simulation through TraCI
+    assert len(frames) == 6 and all(f.dtype == np.uint8 and f.ndim == 3 and f.shape[2] == 3 for f in frames)
+    assert all(f.std() > 0 for f in frames)  # not blank
+    assert any(not np.array_equal(frames[0], f) for f in frames[1:])  # vehicles move
+
+
+def test_unsupported_render_mode_lists_the_supported_ones():
+    with pytest.raises(
+        ValueError, match=r"unsupported render_mode 'ansi'; supported: \['human', 'rgb_array'\]"
+    ):
+        TrafficSignalEnv(render_mode="ansi")
+
+
+def test_human_mode_without_a_display_says_what_to_do(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    env = TrafficSignalEnv(horizon=20, render_mode="human")
+    with pytest.raises(SimulationError, match=r"sumo-gui needs a display: set DISPLAY.*xvfb"):
+        env.reset(seed=0)
+    env.close()
+
+
+def test_run_gui_without_a_display_fails_before_training(monkeypatch, capsys, tmp_path):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    assert run_main(["--net", "single", "--gui", "--out", str(tmp_path)]) == 2
+    assert "sumo-gui needs a display" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
