@@ -15,6 +15,14 @@ def test_parallel_api_test_passes(make_env):
     parallel_api_test(env, num_cycles=100)
 
 
+@pytest.mark.parametrize("net", ["single", "mixed"])
+def test_aec_conversion_passes_pettingzoo_api_test(make_env, net):
+    from pettingzoo.test import api_test
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    api_test(parallel_to_aec(make_env(net=net, demand="P1", horizon=200)), num_cycles=30)
+
+
 def test_spaces_and_first_observation(make_env):
     env = make_env()
     assert env.possible_agents == ["C"]
