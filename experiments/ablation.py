@@ -68,6 +68,7 @@ def job(task: dict) -> dict:
         env_options=env_options,
         dqn=dqn,
         checkpoint=out / "model.pt",
+        tensorboard=out / "tensorboard",
     )
     agent = train(config)
     write_csv(out / "training.csv", agent.log)

@@ -1,6 +1,8 @@
 """Simulator speed: bare libsumo stepping against the marl_tsc env loop, on the same scenario.
 
     python experiments/speed.py --nets single arterial5 grid3x3 grid10x10 --repeats 3 --out results/speed
+    python experiments/speed.py --nets grid3x3 ../shared/scenarios/cologne3/cologne3.sumocfg --delta 5 \
+        --sumo-rl --out results/speed_sumo_rl
 
 For each network, demand P1, seed and horizon, and each repeat, in a fresh process each:
 (a) ``raw``: libsumo started on the same files and stepped ``horizon`` times with no queries
@@ -10,7 +12,11 @@ decision step), recording every signal state it sets and when;
 (c) ``replay``: bare libsumo again, setting exactly the signal states (b) set, at the same
 seconds, and nothing else: the same traffic as (b) without any of marl_tsc's work.
 Random phases congest the network, so SUMO itself steps slower in (b) than in (a); env / replay
-is the env's own overhead, env / raw is what the issue's ratio asks for. Reports simulated
+is the env's own overhead, env / raw is what the issue's ratio asks for.
+(d) ``sumo_rl`` (with ``--sumo-rl``, when the ``sumo-rl`` package is installed): sumo-rl's
+``SumoEnvironment`` in its native multi-agent API on libsumo (``LIBSUMO_AS_TRACI=1``), uniformly
+random actions, the same files, seed, horizon, decision interval and yellow time, its default
+observation, reward and info. A ``.sumocfg`` network runs from its own begin time. Reports simulated
 seconds per wall second, decisions per second (agent decisions), both ratios, and the peak
 resident memory of the process; the median over repeats with min and max. Writes ``speed.csv``
 and ``speed.md``.
@@ -36,11 +42,25 @@ def measure(task: dict) -> dict:
     import numpy as np
 
     from marl_tsc.env import TrafficSignalEnv
-    from marl_tsc.sim import SimConfig, Simulation
+    from marl_tsc.scenario import is_named
+    from marl_tsc.sim import SimConfig, Simulation, _libsumo, sumo_home
 
-    env = TrafficSignalEnv(net=task["net"], demand="P1", horizon=task["horizon"])
-    config = SimConfig(env.scenario.net_file, env.scenario.route_files, seed=task["seed"], lanes=())
-    log = Path(task["out"]) / f"signals-{task['net']}-{task['repeat']}.json"
+    # import the simulator before any clock starts: every mode pays it outside the timing
+    if task["mode"] == "sumo_rl":
+        import os
+
+        os.environ["LIBSUMO_AS_TRACI"] = "1"
+        os.environ.setdefault("SUMO_HOME", str(sumo_home()))
+        from sumo_rl import SumoEnvironment
+    else:
+        _libsumo()
+    demand = "P1" if is_named(task["net"]) else None
+    timing = {"delta": task["delta"], "yellow": task["yellow"]}
+    env = TrafficSignalEnv(net=task["net"], demand=demand, horizon=task["horizon"], **timing)
+    begin = env.scenario.begin
+    files = env.scenario.net_file, env.scenario.route_files
+    config = SimConfig(*files, seed=task["seed"], lanes=(), begin=begin)
+    log = Path(task["out"]) / f"signals-{Path(task['net']).name}-{task['repeat']}.json"
     decisions = 0
     start = time.perf_counter()
     if task["mode"] == "raw":
@@ -48,10 +68,31 @@ def measure(task: dict) -> dict:
             step = sim.api.simulationStep
             for _ in range(task["horizon"]):
                 step()
+    elif task["mode"] == "sumo_rl":
+        start = time.perf_counter()
+        peer = SumoEnvironment(
+            net_file=str(files[0]),
+            route_file=",".join(str(f) for f in files[1]),
+            begin_time=int(begin),
+            num_seconds=int(begin) + task["horizon"],
+            delta_time=task["delta"],
+            yellow_time=task["yellow"],
+            sumo_seed=task["seed"],
+            sumo_warnings=False,
+        )
+        peer.reset()
+        rng = np.random.default_rng(task["seed"])
+        done = False
+        while not done:
+            actions = {ts: int(rng.integers(peer.action_spaces(ts).n)) for ts in peer.ts_ids}
+            _, _, dones, _ = peer.step(actions)
+            decisions += len(actions)
+            done = dones["__all__"]
+        peer.close()
     elif task["mode"] == "replay":
         changes: dict[int, list] = {}
         for t, tls, state in json.loads(log.read_text()):
-            changes.setdefault(int(t), []).append((tls, state))
+            changes.setdefault(round(t - begin), []).append((tls, state))
         start = time.perf_counter()
         with Simulation(config) as sim:
             step, set_state = sim.api.simulationStep, sim.api.trafficlight.setRedYellowGreenState
@@ -101,7 +142,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("results/speed"))
+    parser.add_argument("--delta", type=int, default=10, help="decision interval, s")
+    parser.add_argument("--yellow", type=int, default=3, help="yellow time, s")
+    parser.add_argument("--sumo-rl", action="store_true", help="also time sumo-rl's env (if installed)")
     args = parser.parse_args(argv)
+    modes = ("raw", "env", "replay") + (("sumo_rl",) if args.sumo_rl else ())
     tasks = [
         {
             "net": net,
@@ -109,11 +154,13 @@ def main(argv: list[str] | None = None) -> int:
             "repeat": k,
             "seed": args.seed,
             "horizon": args.horizon,
+            "delta": args.delta,
+            "yellow": args.yellow,
             "out": str(args.out),
         }
         for net in args.nets
         for k in range(args.repeats)
-        for mode in ("raw", "env", "replay")  # replay reads the signals env recorded: keep this order
+        for mode in modes  # replay reads the signals env recorded: keep this order
     ]
     context = multiprocessing.get_context("spawn")
     with context.Pool(1, maxtasksperchild=1) as pool:  # one process per timing, one at a time
@@ -121,8 +168,9 @@ def main(argv: list[str] | None = None) -> int:
     write_csv(args.out / "speed.csv", rows)
     lines = [
         "| network | agents | raw sim-s/s | replay sim-s/s | env sim-s/s | env / raw | env / replay "
-        "| decisions/s | peak MiB (env) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| decisions/s | peak MiB (env) |"
+        + (" sumo-rl sim-s/s | env speed-up over sumo-rl |" if args.sumo_rl else ""),
+        "|---|---|---|---|---|---|---|---|---|" + ("---|---|" if args.sumo_rl else ""),
     ]
     for net in args.nets:
         raw = [r for r in rows if r["net"] == net and r["mode"] == "raw"]
@@ -134,12 +182,17 @@ def main(argv: list[str] | None = None) -> int:
         def spread(values: list[float], fmt: str = ".0f") -> str:
             return f"{statistics.median(values):{fmt}} [{min(values):{fmt}}, {max(values):{fmt}}]"
 
-        lines.append(
-            f"| {net} | {env[0]['agents']} | {spread([r['sim_s_per_s'] for r in raw])} | "
+        line = (
+            f"| {Path(net).name} | {env[0]['agents']} | {spread([r['sim_s_per_s'] for r in raw])} | "
             f"{spread([r['sim_s_per_s'] for r in replay])} | {spread([e['sim_s_per_s'] for e in env])} | "
             f"{spread(ratios, '.2f')} | {spread(overhead, '.2f')} | "
             f"{spread([e['decisions_per_s'] for e in env])} | {spread([e['peak_mib'] for e in env])} |"
         )
+        if args.sumo_rl:
+            peer = [r for r in rows if r["net"] == net and r["mode"] == "sumo_rl"]
+            speedup = [p["wall_s"] / e["wall_s"] for e, p in zip(env, peer, strict=True)]
+            line += f" {spread([p['sim_s_per_s'] for p in peer])} | {spread(speedup, '.2f')} |"
+        lines.append(line)
     text = "\n".join(lines) + "\n\nMedian [min, max] over repeats.\n"
     write_text(args.out / "speed.md", text)
     print(text)

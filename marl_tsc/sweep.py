@@ -17,7 +17,8 @@ Config keys (top level; all but ``nets`` optional)::
     [env]                              # env option overrides for training and evaluation
     horizon = 900
 
-Stages: (1) train every DQN model (``models/{net}__{demand}__s{seed}.pt``; a finished model is
+Stages: (1) train every DQN model (``models/{net}__{demand}__s{seed}.pt``, TensorBoard scalars in
+``tensorboard/{net}__{demand}__s{seed}/``; a finished model is
 skipped, an interrupted one resumes from its checkpoint); (2) evaluate every (net, demand) with
 every controller on the same seeds (``eval/{net}__{demand}/``: episodes.csv streamed as episodes
 finish, summary with 95% CIs, report). Re-running a sweep skips finished work. A failed task is
@@ -127,6 +128,7 @@ def train_task(job: dict[str, Any]) -> dict[str, Any]:
         env_options=job["env_options"],
         dqn=DQNConfig(**job["dqn"]),
         checkpoint=Path(job["checkpoint"]),
+        tensorboard=Path(job["checkpoint"]).parent.parent / "tensorboard" / job["label"],
     )
     start = time.perf_counter()
     agent = train(config)

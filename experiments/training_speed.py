@@ -1,0 +1,119 @@
+"""Training throughput of the shared-weight DQN: where the wall time goes, and actor processes.
+
+    python experiments/training_speed.py --net grid3x3 --episodes 3 --actors 0 1 2 --out results/tspeed
+
+For each ``actors`` value K, in a fresh process: train ``episodes`` episodes of preset
+``robust`` (K = 0: the simulation in the learner's process; K >= 1: K actor processes,
+:mod:`marl_tsc.rollouts`). Timed inside the learner: SUMO stepping (``Simulation.step``, only
+in-process), the batched forward pass choosing actions (``Agent.act``) and the learning steps
+(``learn_step``); the rest is env bookkeeping, replay and (K >= 1) waiting for actors. Reports
+wall time, simulated seconds per wall second, agent decisions per second and the fractions.
+Writes ``training_speed.csv`` and ``training_speed.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+
+def measure(task: dict) -> dict:
+    """One training run in this (fresh) process, with timers around the three parts."""
+    from dataclasses import replace
+
+    from marl_tsc import dqn
+    from marl_tsc.presets import load_preset
+    from marl_tsc.sim import Simulation
+
+    spent = {"sumo": 0.0, "act": 0.0, "learn": 0.0}
+
+    def timed(part, fn):
+        def wrapper(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[part] += time.perf_counter() - start
+
+        return wrapper
+
+    Simulation.step = timed("sumo", Simulation.step)
+    dqn.Agent.act = timed("act", dqn.Agent.act)
+    dqn.learn_step = timed("learn", dqn.learn_step)
+    spec = load_preset("robust")
+    options = {**spec.env, "horizon": task["horizon"]}
+    config = dqn.TrainConfig(
+        net=task["net"],
+        demand="P1",
+        episodes=task["episodes"],
+        seed=task["seed"],
+        env_options=options,
+        dqn=replace(spec.dqn),
+        actors=task["actors"],
+    )
+    start = time.perf_counter()
+    agent = dqn.train(config)
+    wall = time.perf_counter() - start
+    sim_seconds = sum(row["seconds"] for row in agent.log)
+    decisions = sum(v for row in agent.log for k, v in row.items() if k.startswith("action_"))
+    return {
+        **task,
+        "agents": agent.n_agents,
+        "wall_s": wall,
+        "sim_s_per_s": sim_seconds / wall,
+        "decisions_per_s": decisions / wall,
+        "updates": agent.updates,
+        "sumo_fraction": spent["sumo"] / wall,
+        "act_fraction": spent["act"] / wall,
+        "learn_fraction": spent["learn"] / wall,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    from marl_tsc.files import write_csv, write_text
+
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--net", default="grid3x3")
+    parser.add_argument("--episodes", type=int, default=3)
+    parser.add_argument("--horizon", type=int, default=1800)
+    parser.add_argument("--actors", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("results/training_speed"))
+    args = parser.parse_args(argv)
+    tasks = [
+        {"net": args.net, "episodes": args.episodes, "horizon": args.horizon, "actors": k, "seed": args.seed}
+        for k in args.actors
+    ]
+    context = multiprocessing.get_context("spawn")
+    # one fresh (non-daemonic: it may start actor processes) process per measurement
+    with ProcessPoolExecutor(1, mp_context=context, max_tasks_per_child=1) as pool:
+        rows = list(pool.map(measure, tasks))
+    write_csv(args.out / "training_speed.csv", rows)
+    lines = [
+        "| actors | agents | wall s | sim-s/s | decisions/s | updates | in SUMO step | act | learn |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        sumo = f"{r['sumo_fraction']:.0%}" if r["actors"] == 0 else "(in actors)"
+        lines.append(
+            f"| {r['actors']} | {r['agents']} | {r['wall_s']:.1f} | {r['sim_s_per_s']:.0f} | "
+            f"{r['decisions_per_s']:.0f} | {r['updates']} | {sumo} | {r['act_fraction']:.0%} | "
+            f"{r['learn_fraction']:.0%} |"
+        )
+    text = "\n".join(lines) + "\n"
+    write_text(args.out / "training_speed.md", text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
