@@ -39,7 +39,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from marl_tsc.seeds import training_seed
+from marl_tsc.seeds import training_seed, validation_seed
 
 
 # -- configuration -------------------------------------------------------------------------------
@@ -282,6 +282,10 @@ class TrainConfig:
         actors: 0 runs the simulation in this process; K > 0 runs K envs in actor processes
             (:mod:`marl_tsc.rollouts`) on ``backend`` (``"local"`` or ``"ray"``, joining
             ``address``), stepped in lockstep with one batched forward pass.
+        validate_every: every this many episodes, run the greedy policy on ``validation_runs``
+            validation seeds (:func:`marl_tsc.seeds.validation_seed`, disjoint from evaluation
+            seeds) and keep the model with the lowest mean queue in :func:`best_checkpoint`;
+            0: no validation (the model to use is the last one).
     """
 
     net: str = "single"
@@ -298,9 +302,19 @@ class TrainConfig:
     actors: int = 0
     backend: str = "local"
     address: str | None = None
+    validate_every: int = 0
+    validation_runs: int = 5
 
 
-COUNTERS = ("decisions", "updates", "sim_seconds", "last_target_update", "episode")
+COUNTERS = (
+    "decisions",
+    "updates",
+    "sim_seconds",
+    "last_target_update",
+    "episode",
+    "best_validation",
+    "best_episode",
+)
 
 
 class Agent:
@@ -320,6 +334,8 @@ class Agent:
         self.sim_seconds = 0.0
         self.last_target_update = 0.0
         self.episode = 0
+        self.best_validation = math.inf  # lowest mean validation queue so far (veh/lane)
+        self.best_episode = 0  # episodes trained when that model was saved
         self.log: list[dict] = []
 
     def act(self, obs: np.ndarray, mask: np.ndarray, explore: bool = True) -> np.ndarray:
@@ -430,6 +446,15 @@ def train(config: TrainConfig, on_episode: Callable[[dict], None] | None = None)
     bar = _progress_bar(config, agent.episode)
 
     def finished(row: dict) -> None:
+        row["validation_queue"] = math.nan
+        if config.validate_every and agent.episode % config.validate_every == 0:
+            row["validation_queue"] = validate(agent, env_kwargs, config.validation_runs)
+            if row["validation_queue"] < agent.best_validation:
+                agent.best_validation, agent.best_episode = row["validation_queue"], agent.episode
+                if config.checkpoint is not None:
+                    save_checkpoint(agent, best_checkpoint(config.checkpoint), {"train": _plain(config)})
+            if writer is not None:
+                writer.add_scalar("validation/avg_queue", row["validation_queue"], row["episode"])
         agent.log.append(row)
         if config.checkpoint is not None:
             save_checkpoint(agent, config.checkpoint, {"train": _plain(config)})
@@ -452,6 +477,43 @@ def train(config: TrainConfig, on_episode: Callable[[dict], None] | None = None)
         for env in envs:
             env.close()
     return agent
+
+
+def best_checkpoint(checkpoint: Path) -> Path:
+    """Where training with validation keeps its best model: ``model.pt`` -> ``model.best.pt``."""
+    checkpoint = Path(checkpoint)
+    return checkpoint.with_name(f"{checkpoint.stem}.best{checkpoint.suffix}")
+
+
+def model_to_use(checkpoint: Path) -> Path:
+    """The model to evaluate: the validation-selected one when training validated, else the
+    last one."""
+    best = best_checkpoint(checkpoint)
+    return best if best.exists() else Path(checkpoint)
+
+
+def validate(agent: Agent, env_kwargs: dict[str, Any], runs: int) -> float:
+    """Mean ``avg_queue`` (veh/lane) of the greedy policy over validation runs 0 .. runs-1.
+
+    Runs in this process (the training env's episode is over when this is called) with its own
+    generator, so the training's random draws are unchanged."""
+    from marl_tsc.env import TrafficSignalEnv
+
+    env = TrafficSignalEnv(**env_kwargs)
+    rng = np.random.default_rng(0)  # unused by greedy choices; keeps agent.rng untouched
+    scores = []
+    try:
+        for run in range(runs):
+            observations, infos = env.reset(seed=validation_seed(run))
+            while env.agents:
+                obs, mask = _batch(env.possible_agents, observations, infos)
+                actions = select_actions(agent.q, obs, mask, 0.0, rng, agent.config.obs_scale)
+                step = {a: int(actions[i]) for i, a in enumerate(env.possible_agents)}
+                observations, _, _, _, infos = env.step(step)
+            scores.append(next(iter(infos.values()))["episode"]["avg_queue"])
+    finally:
+        env.close()
+    return float(np.mean(scores))
 
 
 @dataclass

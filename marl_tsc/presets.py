@@ -21,13 +21,17 @@ PRESETS_DIR = Path(__file__).resolve().parent.parent / "experiments" / "presets"
 
 @dataclass(frozen=True)
 class Preset:
-    """A loaded preset: ``env`` options, ``dqn`` config, ``episodes`` of training."""
+    """A loaded preset: ``env`` options, ``dqn`` config, ``episodes`` of training, and model
+    selection: validate every ``validate_every`` episodes on ``validation_runs`` validation
+    seeds (0: use the last model)."""
 
     name: str
     path: Path
     env: dict
     dqn: DQNConfig
     episodes: int
+    validate_every: int = 0
+    validation_runs: int = 5
 
 
 def available() -> list[str]:
@@ -55,7 +59,7 @@ def load_preset(name_or_path: str | Path) -> Preset:
     checks = {
         "env": set(OPTION_NAMES),
         "dqn": {f.name for f in fields(DQNConfig)},
-        "train": {"episodes"},
+        "train": {"episodes", "validate_every", "validation_runs"},
     }
     for section, allowed in checks.items():
         bad = sorted(set(data.get(section, {})) - allowed)
@@ -70,7 +74,11 @@ def load_preset(name_or_path: str | Path) -> Preset:
         config = DQNConfig(**dqn)
     except (TypeError, ValueError) as err:
         raise ValueError(f"{path}: bad [dqn] value: {err}") from err
-    episodes = data.get("train", {}).get("episodes", 200)
-    if not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"{path}: [train] episodes must be an int >= 1, got {episodes!r}")
-    return Preset(path.stem, path, dict(data.get("env", {})), config, episodes)
+    train = data.get("train", {})
+    counts = {"episodes": 200, "validate_every": 0, "validation_runs": 5}
+    for key, default in counts.items():
+        value = counts[key] = train.get(key, default)
+        low = 0 if key == "validate_every" else 1
+        if not isinstance(value, int) or isinstance(value, bool) or value < low:
+            raise ValueError(f"{path}: [train] {key} must be an int >= {low}, got {value!r}")
+    return Preset(path.stem, path, dict(data.get("env", {})), config, **counts)

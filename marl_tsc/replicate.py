@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from marl_tsc import evaluate as ev
+from marl_tsc.dqn import model_to_use
 from marl_tsc.executor import ExecutorError, add_arguments, make_executor
 from marl_tsc.files import write_csv, write_json, write_text
 from marl_tsc.presets import load_preset
@@ -72,6 +73,8 @@ def train_job(job: dict[str, Any]) -> dict[str, Any]:
         env_options=job["env_options"],
         dqn=DQNConfig(**job["dqn"]),
         checkpoint=checkpoint,
+        validate_every=job.get("validate_every", 0),
+        validation_runs=job.get("validation_runs", 5),
         tensorboard=Path(job["tensorboard"]),
         progress=job["progress"],
         progress_position=job["position"],
@@ -116,6 +119,8 @@ def replicate(
             "seed": seed,
             "env_options": env_options,
             "dqn": asdict(spec.dqn),
+            "validate_every": spec.validate_every,
+            "validation_runs": spec.validation_runs,
             "checkpoint": str(out / "models" / f"{p}.pt"),
             "tensorboard": str(out / "tensorboard" / p),
             "log": str(out / "training" / f"{p}.csv"),
@@ -136,7 +141,7 @@ def replicate(
 
     controllers = [f"rl_{p}" for p in TRAIN_PATTERNS] + list(BENCHMARKS)
     options = {
-        f"rl_{p}": {"controller": "dqn", "checkpoint": str(out / "models" / f"{p}.pt")}
+        f"rl_{p}": {"controller": "dqn", "checkpoint": str(model_to_use(out / "models" / f"{p}.pt"))}
         for p in TRAIN_PATTERNS
     }
     evaluation = ev.evaluate(

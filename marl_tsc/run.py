@@ -59,7 +59,7 @@ def run(
     address: str | None = None,
 ) -> dict[str, Any]:
     """Train, evaluate and report; returns the evaluation summary rows and file paths."""
-    from marl_tsc.dqn import TrainConfig, load_checkpoint, train
+    from marl_tsc.dqn import TrainConfig, load_checkpoint, model_to_use, train
     from marl_tsc.env import TrafficSignalEnv
 
     started = time.perf_counter()
@@ -93,6 +93,8 @@ def run(
         env_options=env_options,
         dqn=replace(spec.dqn),
         checkpoint=checkpoint,
+        validate_every=spec.validate_every,
+        validation_runs=spec.validation_runs,
         tensorboard=out / "tensorboard",
         progress=progress,
         actors=actors,
@@ -109,7 +111,8 @@ def run(
         shutil.rmtree(out / "eval")  # never resume an evaluation of an older model
 
     controllers = ["shared_dqn", *baselines]
-    options = {"shared_dqn": {"controller": "dqn", "checkpoint": str(checkpoint)}}
+    model = model_to_use(checkpoint)  # the validation-selected model when the preset validates
+    options = {"shared_dqn": {"controller": "dqn", "checkpoint": str(model)}}
     evaluation = ev.evaluate(
         net,
         demands,
@@ -133,6 +136,7 @@ def run(
         "wall_s": {"training": train_wall, "evaluation": evaluation.wall_s},
         "agents": len(probe.possible_agents),
         "demands": demands,
+        "model": model,
     }
 
 
@@ -207,7 +211,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         from marl_tsc.watch import watch
 
         try:
-            watch(checkpoint=result["out"] / "model.pt", seed=ev.EVALUATION_SEED)
+            watch(checkpoint=result["model"], seed=ev.EVALUATION_SEED)
         except (SimulationError, DisplayError) as err:
             print(f"error: {err}", file=sys.stderr)
             return 2

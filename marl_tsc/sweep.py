@@ -38,6 +38,7 @@ from typing import Any
 from marl_tsc import evaluate as ev
 from marl_tsc import scenario as scenarios
 from marl_tsc.controllers import CONTROLLERS
+from marl_tsc.dqn import model_to_use
 from marl_tsc.executor import ExecutorError, add_arguments, make_executor
 from marl_tsc.files import write_csv, write_json, write_text
 from marl_tsc.presets import load_preset
@@ -128,6 +129,8 @@ def train_task(job: dict[str, Any]) -> dict[str, Any]:
         env_options=job["env_options"],
         dqn=DQNConfig(**job["dqn"]),
         checkpoint=Path(job["checkpoint"]),
+        validate_every=job["validate_every"],
+        validation_runs=job["validation_runs"],
         tensorboard=Path(job["checkpoint"]).parent.parent / "tensorboard" / job["label"],
     )
     start = time.perf_counter()
@@ -178,6 +181,8 @@ def run_sweep(
                     "episodes": episodes,
                     "env_options": options,
                     "dqn": asdict(replace(spec.dqn)),
+                    "validate_every": spec.validate_every,
+                    "validation_runs": spec.validation_runs,
                     "checkpoint": str(checkpoint),
                 }
                 if not _finished(checkpoint, episodes):
@@ -202,7 +207,8 @@ def run_sweep(
                 name = f"dqn_s{seed}"
                 controllers.append(name)
                 checkpoint = out / "models" / f"{label}__s{seed}.pt"
-                controller_options[name] = {"controller": LEARNED, "checkpoint": str(checkpoint)}
+                model = str(model_to_use(checkpoint))
+                controller_options[name] = {"controller": LEARNED, "checkpoint": model}
         options = dict(env_options)
         if scenarios.is_config(net) and "horizon" not in config.env:
             options.pop("horizon", None)
@@ -225,6 +231,8 @@ def run_sweep(
             failures.append({"task": f"{label}: {asdict(failure.task)}", "error": failure.error})
         results += [{"scenario": label, **row} for row in evaluation.summary]
     write_csv(out / "summary.csv", results)
+    if over_seeds(results):
+        write_csv(out / "over_seeds.csv", over_seeds(results))
     wall = {"training": train_wall, "total": time.perf_counter() - started}
     write_text(out / "sweep.md", _report(config, results, failures, wall, len(jobs), backend))
     return {"summary": results, "failures": failures, "wall_s": wall, "trained": len(jobs)}
@@ -248,9 +256,70 @@ def _report(
         values = [cell.get((scenario, controller, m)) for m in ("avg_queue", "avg_wait", "delay")]
         text = [f"{v['mean']:.2f} [{v['ci95_low']:.2f}, {v['ci95_high']:.2f}]" if v else "-" for v in values]
         lines.append(f"| {scenario} | {controller} | " + " | ".join(text) + " |")
+    lines += _over_seeds(rows)
     lines += ["", f"## Failed tasks (after retries): {len(failures)}", ""]
     lines += [f"- {f['task']}: {f['error']}" for f in failures] or ["none"]
     return "\n".join(lines) + "\n"
+
+
+GRIDLOCK_QUEUE = 2.0  # veh/lane: a seed whose mean avg_queue exceeds this counts as gridlocked
+
+
+def over_seeds(rows: list[dict]) -> list[dict]:
+    """Per scenario and metric, the trained models (``dqn_s{seed}``) across training seeds: mean
+    of the seeds' means, spread (std over seeds), best and worst seed, gridlocked seeds."""
+    out = []
+    for scenario in dict.fromkeys(r["scenario"] for r in rows):
+        for metric in ("avg_queue", "avg_wait", "delay"):
+            per_seed = {
+                r["controller"]: r["mean"]
+                for r in rows
+                if r["scenario"] == scenario and r["metric"] == metric and r["controller"].startswith("dqn_s")
+            }
+            if not per_seed:
+                continue
+            values = list(per_seed.values())
+            worst = max(per_seed, key=per_seed.get)
+            queues = [
+                r["mean"]
+                for r in rows
+                if r["scenario"] == scenario and r["metric"] == "avg_queue" and r["controller"] in per_seed
+            ]
+            mean = sum(values) / len(values)
+            std = (sum((v - mean) ** 2 for v in values) / max(1, len(values) - 1)) ** 0.5
+            out.append(
+                {
+                    "scenario": scenario,
+                    "metric": metric,
+                    "seeds": len(values),
+                    "mean": mean,
+                    "std": std,
+                    "best": min(values),
+                    "worst": max(values),
+                    "worst_seed": worst,
+                    "gridlocked": sum(q > GRIDLOCK_QUEUE for q in queues),
+                }
+            )
+    return out
+
+
+def _over_seeds(rows: list[dict]) -> list[str]:
+    summary = over_seeds(rows)
+    if not summary:
+        return []
+    lines = [
+        "",
+        f"## Over training seeds (gridlocked: mean avg_queue > {GRIDLOCK_QUEUE:g} veh/lane)",
+        "",
+        "| scenario | metric | seeds | mean over seeds | std over seeds | best | worst (seed) | gridlocked |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in summary:
+        lines.append(
+            f"| {r['scenario']} | {r['metric']} | {r['seeds']} | {r['mean']:.2f} | {r['std']:.2f} | "
+            f"{r['best']:.2f} | {r['worst']:.2f} ({r['worst_seed']}) | {r['gridlocked']} |"
+        )
+    return lines
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -176,3 +176,35 @@ def test_bad_checkpoint_is_named(tmp_path):
         DQNController(bad)
     with pytest.raises(FileNotFoundError, match=r"missing\.pt"):
         DQNController(tmp_path / "missing.pt")
+
+
+def test_validation_keeps_the_best_model_and_leaves_training_unchanged(tmp_path):
+    from marl_tsc.dqn import best_checkpoint, load_checkpoint, model_to_use
+
+    def run(validate_every, out):
+        config = TrainConfig(
+            net="single",
+            demand="P1",
+            episodes=3,
+            seed=2,
+            env_options={"horizon": 150, "delta": 5},
+            dqn=DQNConfig(optimizer="adam", learning_rate=1e-3, batch_size=16),
+            checkpoint=out / "model.pt",
+            validate_every=validate_every,
+            validation_runs=2,
+        )
+        return train(config)
+
+    plain = run(0, tmp_path / "plain")
+    checked = run(1, tmp_path / "validated")
+    scores = [row["validation_queue"] for row in checked.log]
+    assert all(score == score for score in scores)  # validated after every episode
+    assert checked.best_validation == min(scores)
+    best = load_checkpoint(best_checkpoint(tmp_path / "validated" / "model.pt"))
+    assert best["counters"]["episode"] == checked.best_episode == 1 + scores.index(min(scores))
+    assert model_to_use(tmp_path / "validated" / "model.pt").name == "model.best.pt"
+    assert model_to_use(tmp_path / "plain" / "model.pt").name == "model.pt"
+    drop = {"wall_s", "sim_seconds_per_s", "validation_queue"}
+    assert [{k: v for k, v in r.items() if k not in drop} for r in checked.log] == [
+        {k: v for k, v in r.items() if k not in drop} for r in plain.log
+    ]  # validation draws nothing from the training's generators

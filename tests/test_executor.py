@@ -136,3 +136,16 @@ def test_sweep_on_ray_matches_the_local_pool(ray_instance, tmp_path):
         for b in ("local", "ray")
     ]
     assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
+
+
+def test_over_seeds_reports_spread_worst_seed_and_gridlock():
+    from marl_tsc.sweep import over_seeds
+
+    rows = [
+        {"scenario": "s", "controller": c, "metric": m, "mean": v}
+        for c, q, w in (("dqn_s0", 0.5, 10.0), ("dqn_s1", 3.0, 90.0), ("max_pressure", 0.4, 9.0))
+        for m, v in (("avg_queue", q), ("avg_wait", w))
+    ]
+    (queue, wait) = over_seeds(rows)
+    assert (queue["seeds"], queue["mean"], queue["worst_seed"], queue["gridlocked"]) == (2, 1.75, "dqn_s1", 1)
+    assert wait["best"] == 10.0 and wait["worst"] == 90.0
