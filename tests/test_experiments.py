@@ -54,3 +54,53 @@ def test_ablation_runs_tiny(tmp_path):
     )
     assert "| paper |" in stdout and "| adam |" in stdout
     assert (tmp_path / "ablation.md").exists()
+
+
+def test_speed_benchmark_times_sumo_rl_when_installed(tmp_path):
+    import importlib.util
+
+    import pytest
+
+    if importlib.util.find_spec("sumo_rl") is None:
+        pytest.skip("sumo-rl is not installed in this environment")
+    stdout = _run(
+        "experiments/speed.py",
+        *("--nets", "grid2x2", "--horizon", "60", "--repeats", "1", "--delta", "5", "--sumo-rl"),
+        *("--out", str(tmp_path)),
+    )
+    assert "| grid2x2 | 4 |" in stdout and "sumo-rl sim-s/s" in stdout
+
+
+def test_training_speed_runs_tiny(tmp_path):
+    stdout = _run(
+        "experiments/training_speed.py",
+        *("--net", "single", "--episodes", "1", "--horizon", "60", "--actors", "0", "1"),
+        *("--out", str(tmp_path)),
+    )
+    assert "| 0 | 1 |" in stdout and "| 1 | 1 |" in stdout
+
+
+def test_seed_sweep_and_preset_comparison_run_tiny(tmp_path):
+    for preset in ("paper", "robust"):
+        config = tmp_path / f"{preset}.toml"
+        config.write_text(
+            f'nets = ["single"]\ndemands = ["P1"]\ncontrollers = ["max_pressure", "dqn"]\n'
+            f'train_seeds = [0, 1]\npreset = "{preset}"\nepisodes = 1\nruns = 1\n[env]\nhorizon = 60\n'
+        )
+        _run(
+            "-m",
+            "marl_tsc.sweep",
+            str(config),
+            "--out",
+            str(tmp_path / preset),
+            "--workers",
+            "2",
+            "--no-progress",
+        )
+        assert (tmp_path / preset / "over_seeds.csv").exists()
+    stdout = _run(
+        "experiments/compare_presets.py", str(tmp_path / "paper"), str(tmp_path / "robust"),
+        "--out", str(tmp_path / "presets.md"),
+    )  # fmt: skip
+    assert "| single__P1 | DQN, paper | 2 |" in stdout and "| single__P1 | DQN, robust | 2 |" in stdout
+    assert "paper's DQN (Table IV) | - | 0.72 | 9.35" in stdout
