@@ -131,3 +131,12 @@ def test_step_before_reset(make_env):
 def test_options_of_the_wrong_type(options, error, message):
     with pytest.raises(error, match=message):
         marl_tsc.parallel_env(**options)
+
+
+def test_program_phase_of_the_wrong_length_names_the_light(tmp_path):
+    text = (SINGLE / "single.net.xml").read_text()
+    start = text.index('state="', text.index("<tlLogic")) + len('state="')
+    net = tmp_path / "short.net.xml"
+    net.write_text(text[:start] + text[start + 2 :])  # first phase: two signals short
+    with pytest.raises(NetworkFileError, match=r"traffic light 'C' has a phase state of 14 signals for 16"):
+        marl_tsc.parallel_env(net=str(net), demand=None, route_files=[str(SINGLE / "P1.rou.xml")])

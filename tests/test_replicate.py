@@ -10,8 +10,22 @@ from marl_tsc import replicate as rep
 from marl_tsc.presets import load_preset
 
 
-def test_quick_replication_writes_every_artefact(tmp_path):
-    assert rep.main(["--quick", "--out", str(tmp_path), "--no-progress", "--workers", "2"]) == 0
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("quick")
+    assert rep.main(["--quick", "--out", str(out), "--no-progress", "--workers", "2"]) == 0
+    return out
+
+
+def _episodes(path):
+    import csv
+
+    with path.open() as handle:
+        return sorted(tuple(v for k, v in r.items() if k != "wall_s") for r in csv.DictReader(handle))
+
+
+def test_quick_replication_writes_every_artefact(quick):
+    tmp_path = quick
     for name in (
         "report.md",
         "results.json",
@@ -56,3 +70,10 @@ def test_bad_presets_are_named(tmp_path):
     bad.write_text("[dqn]\noptimizer = 'rmsprop'\n")
     with pytest.raises(ValueError, match="optimizer must be 'sgd' or 'adam'"):
         load_preset(bad)
+
+
+def test_quick_replication_on_ray_equals_the_local_pool(quick, ray_instance, tmp_path):
+    assert rep.main(["--quick", "--out", str(tmp_path), "--no-progress", "--backend", "ray"]) == 0
+    assert _episodes(tmp_path / "eval" / "episodes.csv") == _episodes(quick / "eval" / "episodes.csv")
+    ours, theirs = (json.loads((p / "results.json").read_text())["table4"] for p in (tmp_path, quick))
+    assert ours == theirs
