@@ -254,3 +254,19 @@ def test_city_scenarios_run_with_their_own_phases(city):
         assert infos[env.possible_agents[0]]["episode"]["departed"] > 0
     finally:
         env.close()
+
+
+def test_program_phases_drop_yellow_all_red_and_repeats_and_keep_partial_greens(mixed):
+    from dataclasses import replace
+
+    from marl_tsc.signal import junction_phases
+
+    junction = read_network(mixed[0]).junctions["J0_1"]
+    program = ("GGgrrrrr", "yyyrrrrr", "rrrrrrrr", "rrrGGGGr", "rrryyyyr", "GGgrrrrr", "rrrrrrrG")
+    odd = replace(junction, program_states=program)
+    phases = program_phases(odd)
+    assert [p.state(8) for p in phases] == ["GGgrrrrr", "rrrGGGGr", "rrrrrrrG"]
+    assert phases[0].green == frozenset({0, 1, 2})  # permissive g counts as green
+    assert transition_state(phases[0], phases[1], 8) == "yyyrrrrr"
+    only_one = replace(junction, program_states=("GGGGGGGG", "yyyyyyyy", "rrrrrrrr"))
+    assert len(junction_phases(only_one)) == 1  # the env leaves such a light to its program
