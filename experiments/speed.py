@@ -55,7 +55,7 @@ def measure(task: dict) -> dict:
     else:
         _libsumo()
     demand = "P1" if is_named(task["net"]) else None
-    timing = {"delta": task["delta"], "yellow": task["yellow"]}
+    timing = {"delta": task["delta"], "yellow": task["yellow"], "phases": task["phases"]}
     env = TrafficSignalEnv(net=task["net"], demand=demand, horizon=task["horizon"], **timing)
     begin = env.scenario.begin
     files = env.scenario.net_file, env.scenario.route_files
@@ -144,6 +144,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("results/speed"))
     parser.add_argument("--delta", type=int, default=10, help="decision interval, s")
     parser.add_argument("--yellow", type=int, default=3, help="yellow time, s")
+    parser.add_argument(
+        "--phases", default="auto", help="env action sets: auto, paper, program (sumo-rl uses the program's)"
+    )
     parser.add_argument("--sumo-rl", action="store_true", help="also time sumo-rl's env (if installed)")
     args = parser.parse_args(argv)
     modes = ("raw", "env", "replay") + (("sumo_rl",) if args.sumo_rl else ())
@@ -156,6 +159,7 @@ def main(argv: list[str] | None = None) -> int:
             "horizon": args.horizon,
             "delta": args.delta,
             "yellow": args.yellow,
+            "phases": args.phases,
             "out": str(args.out),
         }
         for net in args.nets
