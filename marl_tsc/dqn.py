@@ -446,7 +446,7 @@ def train(config: TrainConfig, on_episode: Callable[[dict], None] | None = None)
     bar = _progress_bar(config, agent.episode)
 
     def finished(row: dict) -> None:
-        row["validation_queue"] = math.nan
+        row["validation_queue"] = None  # None, not nan: rows must compare equal after a resume
         if config.validate_every and agent.episode % config.validate_every == 0:
             row["validation_queue"] = validate(agent, env_kwargs, config.validation_runs)
             if row["validation_queue"] < agent.best_validation:

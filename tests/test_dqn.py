@@ -198,7 +198,7 @@ def test_validation_keeps_the_best_model_and_leaves_training_unchanged(tmp_path)
     plain = run(0, tmp_path / "plain")
     checked = run(1, tmp_path / "validated")
     scores = [row["validation_queue"] for row in checked.log]
-    assert all(score == score for score in scores)  # validated after every episode
+    assert all(isinstance(score, float) for score in scores)  # validated after every episode
     assert checked.best_validation == min(scores)
     best = load_checkpoint(best_checkpoint(tmp_path / "validated" / "model.pt"))
     assert best["counters"]["episode"] == checked.best_episode == 1 + scores.index(min(scores))
