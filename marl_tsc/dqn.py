@@ -282,10 +282,10 @@ class TrainConfig:
         actors: 0 runs the simulation in this process; K > 0 runs K envs in actor processes
             (:mod:`marl_tsc.rollouts`) on ``backend`` (``"local"`` or ``"ray"``, joining
             ``address``), stepped in lockstep with one batched forward pass.
-        validate_every: every this many episodes, run the greedy policy on ``validation_runs``
-            validation seeds (:func:`marl_tsc.seeds.validation_seed`, disjoint from evaluation
-            seeds) and keep the model with the lowest mean queue in :func:`best_checkpoint`;
-            0: no validation (the model to use is the last one).
+        validate_every: every this many episodes (and after the last), run the greedy policy
+            on ``validation_runs`` validation seeds (:func:`marl_tsc.seeds.validation_seed`,
+            disjoint from evaluation seeds) and keep the model with the lowest mean queue in
+            :func:`best_checkpoint`; 0: no validation (the model to use is the last one).
     """
 
     net: str = "single"
@@ -447,7 +447,8 @@ def train(config: TrainConfig, on_episode: Callable[[dict], None] | None = None)
 
     def finished(row: dict) -> None:
         row["validation_queue"] = None  # None, not nan: rows must compare equal after a resume
-        if config.validate_every and agent.episode % config.validate_every == 0:
+        due = agent.episode % max(1, config.validate_every) == 0 or agent.episode == config.episodes
+        if config.validate_every and due:  # every validate_every episodes, and the last model
             row["validation_queue"] = validate(agent, env_kwargs, config.validation_runs)
             if row["validation_queue"] < agent.best_validation:
                 agent.best_validation, agent.best_episode = row["validation_queue"], agent.episode

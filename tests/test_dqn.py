@@ -197,6 +197,8 @@ def test_validation_keeps_the_best_model_and_leaves_training_unchanged(tmp_path)
 
     plain = run(0, tmp_path / "plain")
     checked = run(1, tmp_path / "validated")
+    sparse = run(2, tmp_path / "sparse")  # validates after episode 2 and after the last, 3
+    assert [row["validation_queue"] is not None for row in sparse.log] == [False, True, True]
     scores = [row["validation_queue"] for row in checked.log]
     assert all(isinstance(score, float) for score in scores)  # validated after every episode
     assert checked.best_validation == min(scores)
