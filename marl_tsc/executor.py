@@ -122,7 +122,7 @@ class LocalPool:
                         submit(following, 1)
 
 
-def _check_reachable(address: str) -> None:
+def check_reachable(address: str) -> None:
     """Fail within seconds, naming the address, when a ``host:port`` cannot be reached."""
     host, _, port = address.removeprefix("ray://").rpartition(":")
     if not host or not port.isdigit():
@@ -153,7 +153,7 @@ def init_ray(address: str | None = None, workers: int | None = None) -> Any:
         ray.init(num_cpus=workers or default_workers(), include_dashboard=False, log_to_driver=False)
         return ray
     if address != "auto":
-        _check_reachable(address)
+        check_reachable(address)
     try:
         ray.init(address=address, log_to_driver=False)
     except (ConnectionError, RuntimeError, ValueError) as err:

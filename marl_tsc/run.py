@@ -70,8 +70,6 @@ def run(
     if observation is not None:
         env_options["observation"] = observation
     routes = [str(r) for r in route_files]
-    if horizon is None and scenarios.is_config(net):
-        env_options.pop("horizon", None)  # a .sumocfg's own begin / end window, not the preset's 1800 s
     probe = TrafficSignalEnv(net=net, demand=demand, route_files=routes or None, **env_options)
     label = probe.scenario.name.replace("/", "__")  # "grid3x3/P1", or a file's stem
     out = Path(out or Path("results") / "run" / f"{label}__{seed}")

@@ -168,9 +168,6 @@ def run_sweep(
     jobs = []
     if LEARNED in config.controllers:
         for net, demand, label in groups:
-            options = dict(env_options)
-            if scenarios.is_config(net) and "horizon" not in config.env:
-                options.pop("horizon", None)  # the scenario's own window
             for seed in config.train_seeds:
                 checkpoint = out / "models" / f"{label}__s{seed}.pt"
                 job = {
@@ -179,7 +176,7 @@ def run_sweep(
                     "demand": demand,
                     "seed": seed,
                     "episodes": episodes,
-                    "env_options": options,
+                    "env_options": env_options,
                     "dqn": asdict(replace(spec.dqn)),
                     "validate_every": spec.validate_every,
                     "validation_runs": spec.validation_runs,
@@ -209,9 +206,6 @@ def run_sweep(
                 checkpoint = out / "models" / f"{label}__s{seed}.pt"
                 model = str(model_to_use(checkpoint))
                 controller_options[name] = {"controller": LEARNED, "checkpoint": model}
-        options = dict(env_options)
-        if scenarios.is_config(net) and "horizon" not in config.env:
-            options.pop("horizon", None)
         evaluation = ev.evaluate(
             net,
             [demand] if demand else [],
@@ -221,7 +215,7 @@ def run_sweep(
             workers=workers,
             seed=config.eval_seed,
             reference=controllers[0],
-            env_options=options,
+            env_options=env_options,
             controller_options=controller_options,
             progress=progress,
             backend=backend,

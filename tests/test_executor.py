@@ -3,17 +3,14 @@
 from __future__ import annotations
 
 import csv
-import importlib.util
 import sys
 import time
 from pathlib import Path
 
 import pytest
 
-from marl_tsc.executor import ExecutorError, LocalPool, make_executor
+from marl_tsc.executor import ExecutorError, LocalPool, check_reachable, make_executor
 from marl_tsc.sweep import load_sweep, run_sweep
-
-HAS_RAY = importlib.util.find_spec("ray") is not None
 
 
 def flaky(task: tuple[str, int]) -> int:
@@ -49,17 +46,13 @@ def test_missing_ray_gives_an_install_hint(monkeypatch):
         make_executor("ray")
 
 
-@pytest.mark.skipif(not HAS_RAY, reason="ray is not installed")
-def test_unreachable_ray_address_fails_within_seconds(monkeypatch):
-    monkeypatch.delenv("RAY_ADDRESS", raising=False)
-    import ray
-
-    if ray.is_initialized():
-        pytest.skip("a Ray instance is already connected")
+def test_unreachable_or_malformed_ray_address_fails_within_seconds():
     start = time.perf_counter()
-    with pytest.raises(ExecutorError, match=r"cannot reach a Ray cluster at 127\.0\.0\.1:9"):
-        make_executor("ray", address="127.0.0.1:9")
+    with pytest.raises(ExecutorError, match=r"cannot reach a Ray cluster at 127\.0\.0\.1:9 within 5 s"):
+        check_reachable("127.0.0.1:9")  # what make_executor("ray", address=...) runs first
     assert time.perf_counter() - start < 10
+    with pytest.raises(ExecutorError, match=r"Ray address 'head' is not 'auto' or host:port"):
+        check_reachable("head")
 
 
 SWEEP = """
