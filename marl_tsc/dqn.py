@@ -496,22 +496,17 @@ def model_to_use(checkpoint: Path) -> Path:
 def validate(agent: Agent, env_kwargs: dict[str, Any], runs: int) -> float:
     """Mean ``avg_queue`` (veh/lane) of the greedy policy over validation runs 0 .. runs-1.
 
-    Runs in this process (the training env's episode is over when this is called) with its own
-    generator, so the training's random draws are unchanged."""
+    The evaluation loop of every controller (:func:`marl_tsc.evaluate.run_episode`), in this
+    process (the training env's episode is over when this is called); the controller has its
+    own generator, so the training's random draws are unchanged."""
+    from marl_tsc.controllers.learned import DQNController
     from marl_tsc.env import TrafficSignalEnv
+    from marl_tsc.evaluate import run_episode
 
+    controller = DQNController.from_network(agent.q, agent.config.obs_scale)
     env = TrafficSignalEnv(**env_kwargs)
-    rng = np.random.default_rng(0)  # unused by greedy choices; keeps agent.rng untouched
-    scores = []
     try:
-        for run in range(runs):
-            observations, infos = env.reset(seed=validation_seed(run))
-            while env.agents:
-                obs, mask = _batch(env.possible_agents, observations, infos)
-                actions = select_actions(agent.q, obs, mask, 0.0, rng, agent.config.obs_scale)
-                step = {a: int(actions[i]) for i, a in enumerate(env.possible_agents)}
-                observations, _, _, _, infos = env.step(step)
-            scores.append(next(iter(infos.values()))["episode"]["avg_queue"])
+        scores = [run_episode(env, controller, validation_seed(r))["avg_queue"] for r in range(runs)]
     finally:
         env.close()
     return float(np.mean(scores))

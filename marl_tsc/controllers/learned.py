@@ -40,6 +40,18 @@ class DQNController(Controller):
         self.q.eval()
         self.epsilon = epsilon
 
+    @classmethod
+    def from_network(cls, q: torch.nn.Module, obs_scale: float = 1.0, epsilon: float = 0.0) -> DQNController:
+        """The greedy policy of an in-memory Q-network (e.g. during training, for validation);
+        ``q`` maps (n, obs_dim) to (n, n_actions) and is used as it is, not copied."""
+        linears = [m for m in q.modules() if isinstance(m, torch.nn.Linear)]
+        controller = cls.__new__(cls)
+        controller.checkpoint = Path("<in memory>")
+        controller.obs_scale = float(obs_scale)
+        controller.obs_dim, controller.n_actions = linears[0].in_features, linears[-1].out_features
+        controller.q, controller.epsilon = q, epsilon
+        return controller
+
     def check(self, env: Any) -> None:
         agent = env.possible_agents[0]
         obs_dim = env.observation_space(agent).shape[0]
