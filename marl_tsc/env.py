@@ -383,12 +383,12 @@ class TrafficSignalEnv(ParallelEnv):
         first step."""
         if self.render_mode != "rgb_array" or self._frame_count == 0:
             return None
+        from matplotlib.image import imread
+
         path = self._frames / f"frame{self._frame_count}.png"
         deadline = time.monotonic() + 10.0
         while True:  # sumo-gui writes the file from its drawing thread
             try:
-                from matplotlib.image import imread
-
                 image = imread(path)
                 break
             except (OSError, SyntaxError, ValueError):
@@ -463,6 +463,7 @@ class TrafficSignalEnv(ParallelEnv):
         steps = max(0, min(seconds, round(end - now)))
         for second in range(steps):
             if self.render_mode == "rgb_array" and second == steps - 1:
+                (self._frames / f"frame{self._frame_count}.png").unlink(missing_ok=True)  # keep one
                 self._frame_count += 1  # the step's last second carries the screenshot
                 self._sim.screenshot(self._frames / f"frame{self._frame_count}.png")
             self._metrics.add(self._sim.step())
