@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import sys
 from pathlib import Path
 
@@ -30,11 +31,12 @@ def compare(sweeps: list[Path]) -> str:
     ]
     baselines: dict[tuple[str, str], dict[str, float]] = {}
     for sweep in sweeps:
-        name = sweep.name
+        name = "preset " + json.loads((sweep / "sweep.json").read_text())["preset"]
         seeds = {(r["scenario"], r["metric"]): r for r in _read(sweep / "over_seeds.csv")}
-        for r in _read(sweep / "summary.csv"):
+        for r in _read(sweep / "summary.csv"):  # baselines run at each sweep's own delta
             if not r["controller"].startswith("dqn_s"):
-                baselines.setdefault((r["scenario"], r["controller"]), {})[r["metric"]] = float(r["mean"])
+                key = (r["scenario"], f"{r['controller']} ({name})")
+                baselines.setdefault(key, {})[r["metric"]] = float(r["mean"])
         for scenario in dict.fromkeys(s for s, _ in seeds):
             q, w, d = (seeds.get((scenario, m)) for m in ("avg_queue", "avg_wait", "delay"))
             lines.append(
@@ -48,7 +50,7 @@ def compare(sweeps: list[Path]) -> str:
             f"| {scenario} | {controller} | - | {metrics['avg_queue']:.2f} | {metrics['avg_wait']:.2f} | "
             f"{metrics['delay']:.1f} | - |"
         )
-    for scenario in dict.fromkeys(s for s, _ in baselines):
+    for scenario in dict.fromkeys(scenario for scenario, _ in baselines):
         pattern = scenario.rsplit("__", 1)[-1]
         if (pattern, pattern) in PAPER_TABLE_IV:
             queue, wait = PAPER_TABLE_IV[(pattern, pattern)]

@@ -102,5 +102,8 @@ def test_seed_sweep_and_preset_comparison_run_tiny(tmp_path):
         "experiments/compare_presets.py", str(tmp_path / "paper"), str(tmp_path / "robust"),
         "--out", str(tmp_path / "presets.md"),
     )  # fmt: skip
-    assert "| single__P1 | DQN, paper | 2 |" in stdout and "| single__P1 | DQN, robust | 2 |" in stdout
+    assert (
+        "| single__P1 | DQN, preset paper | 2 |" in stdout
+        and "| single__P1 | DQN, preset robust | 2 |" in stdout
+    )
     assert "paper's DQN (Table IV) | - | 0.72 | 9.35" in stdout
