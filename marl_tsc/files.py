@@ -5,9 +5,15 @@ from __future__ import annotations
 import csv
 import json
 import os
+import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
 
 
 def atomic_write(path: Path, write: Callable[[Path], Any]) -> Path:
@@ -42,3 +48,14 @@ def write_csv(path: Path, rows: Sequence[dict], columns: Sequence[str] | None = 
             writer.writerows(rows)
 
     return atomic_write(path, write)
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """A TOML file as a dict; FileNotFoundError / ValueError naming the file otherwise."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"file not found: {path}")
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"{path} is not valid TOML: {err}") from err

@@ -4,17 +4,12 @@ to a ``.toml`` file works too. Unknown sections or keys are errors, named."""
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass, fields
 from pathlib import Path
 
 from marl_tsc.dqn import DQNConfig
 from marl_tsc.env import OPTION_NAMES
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
+from marl_tsc.files import read_toml
 
 PRESETS_DIR = Path(__file__).resolve().parent.parent / "experiments" / "presets"
 
@@ -47,12 +42,7 @@ def load_preset(name_or_path: str | Path) -> Preset:
             raise ValueError(
                 f"unknown preset {str(name_or_path)!r}; expected one of {available()} or a .toml path"
             )
-    if not path.is_file():
-        raise FileNotFoundError(f"preset file not found: {path}")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as err:
-        raise ValueError(f"{path} is not valid TOML: {err}") from err
+    data = read_toml(path)
     unknown = sorted(set(data) - {"env", "dqn", "train"})
     if unknown:
         raise ValueError(f"{path}: unknown section(s) {unknown}; expected [env], [dqn], [train]")

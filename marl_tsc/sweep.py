@@ -40,13 +40,8 @@ from marl_tsc import scenario as scenarios
 from marl_tsc.controllers import CONTROLLERS
 from marl_tsc.dqn import model_to_use
 from marl_tsc.executor import ExecutorError, add_arguments, make_executor
-from marl_tsc.files import write_csv, write_json, write_text
+from marl_tsc.files import read_toml, write_csv, write_json, write_text
 from marl_tsc.presets import load_preset
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
 
 LEARNED = "dqn"
 
@@ -69,12 +64,7 @@ class SweepConfig:
 def load_sweep(path: Path) -> SweepConfig:
     """Read and check a sweep file; ValueError naming the file and the bad key or value."""
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"sweep file not found: {path}")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as err:
-        raise ValueError(f"{path} is not valid TOML: {err}") from err
+    data = read_toml(path)
     allowed = set(SweepConfig.__dataclass_fields__)
     unknown = sorted(set(data) - allowed)
     if unknown:
