@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
-from functools import cached_property
 from pathlib import Path
 
 THROUGH, LEFT, RIGHT, UTURN = "through", "left", "right", "uturn"
@@ -105,15 +104,6 @@ class Network:
     lanes: dict[str, Lane]
     edges: dict[str, tuple[str, str]]
     nodes: dict[str, tuple[float, float]]
-
-    @cached_property
-    def incoming_lanes(self) -> tuple[str, ...]:
-        """Every junction's incoming lanes, junction by junction, without repeats."""
-        seen: dict[str, None] = {}
-        for junction in self.junctions.values():
-            for lane in junction.incoming_lanes:
-                seen.setdefault(lane, None)
-        return tuple(seen)
 
 
 def _compass(dx: float, dy: float) -> tuple[str, float]:
