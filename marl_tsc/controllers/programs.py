@@ -90,9 +90,9 @@ def write_program(
     """Write one ``<tlLogic>`` per junction into an additional file and return its path.
 
     ``greens[tls]`` holds (duration, minDur, maxDur) in seconds for each phase of
-    :func:`cycle_phases`. The
-    file lives in a cache folder named by its content hash and is written atomically, so
-    parallel workers can share it. ``offsets[tls]`` (s) delays that light's program start.
+    :func:`cycle_phases`. The file lives in a cache folder named by its content hash and is
+    written atomically, so parallel workers can share it. ``offsets[tls]`` (s) delays that
+    light's program start.
     """
     root = ET.Element("additional")
     for tls, timings in greens.items():
