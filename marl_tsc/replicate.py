@@ -101,10 +101,19 @@ def replicate(
     progress: bool = True,
     backend: str = "local",
     address: str | None = None,
+    compare: Sequence[Path] = (),
 ) -> dict[str, Any]:
-    """Run the whole replication into ``out``; returns the numbers written to ``results.json``."""
+    """Run the whole replication into ``out``; returns the numbers written to ``results.json``.
+
+    ``compare``: output folders of sweeps over training seeds (``python -m marl_tsc.sweep
+    experiments/sweeps/seeds_paper.toml`` and ``seeds_robust.toml``); the report then gains a
+    section with the presets side by side over those seeds, with the paper's numbers."""
     started = time.perf_counter()
     out = Path(out)
+    for sweep in compare:  # fail now, not after the replication has run
+        for name in ("summary.csv", "over_seeds.csv", "sweep.json"):
+            if not (Path(sweep) / name).is_file():
+                raise FileNotFoundError(f"--compare {sweep}: no {name}; expected a sweep over training seeds")
     spec = load_preset(preset)
     env_options = dict(spec.env)
     episodes = episodes or spec.episodes
@@ -198,7 +207,17 @@ def replicate(
         "versions": versions(),
     }
     files["results"] = write_json(out / "results.json", results)
-    files["report"] = write_text(out / "report.md", report(results, evaluation, trained))
+    text = report(results, evaluation, trained)
+    if compare:
+        from marl_tsc.sweep import compare_sweeps
+
+        text += (
+            "\n\n## Presets side by side, over training seeds\n\n"
+            f"From the sweeps {', '.join(str(c) for c in compare)} (mean over training seeds, best "
+            "and worst seed; each sweep's own baselines; the paper's Table IV cell).\n\n"
+            + compare_sweeps(compare)
+        )
+    files["report"] = write_text(out / "report.md", text)
     results["files"] = {k: str(v) for k, v in files.items()}
     return results
 
@@ -406,6 +425,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="experiment seed")
     add_arguments(parser)
     parser.add_argument("--quick", action="store_true", help=f"tiny budget for a smoke test: {QUICK}")
+    parser.add_argument(
+        "--compare",
+        nargs="+",
+        type=Path,
+        default=[],
+        metavar="SWEEP",
+        help="sweep folders over training seeds to set side by side in the report (e.g. "
+        "results/seeds_paper results/seeds_robust)",
+    )
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     try:
@@ -420,6 +448,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             not args.no_progress,
             args.backend,
             args.address,
+            args.compare,
         )
     except (ValueError, FileNotFoundError, ExecutorError) as err:
         print(f"error: {err}", file=sys.stderr)

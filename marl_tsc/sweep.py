@@ -28,6 +28,8 @@ retried once, then reported in ``sweep.md`` and by a non-zero exit code.
 from __future__ import annotations
 
 import argparse
+import csv
+import json
 import sys
 import time
 from collections.abc import Sequence
@@ -304,6 +306,51 @@ def _over_seeds(rows: list[dict]) -> list[str]:
             f"{r['best']:.2f} | {r['worst']:.2f} ({r['worst_seed']}) | {r['gridlocked']} |"
         )
     return lines
+
+
+def _read(path: Path) -> list[dict]:
+    with path.open(newline="", encoding="utf-8") as handle:
+        return list(csv.DictReader(handle))
+
+
+def compare_sweeps(sweeps: Sequence[Path]) -> str:
+    """Markdown: the trained models of sweeps over training seeds (e.g. one per preset) side by
+    side, with each sweep's baselines and the paper's own Table IV cell (trained and tested on
+    the same pattern)."""
+    from marl_tsc.replicate import PAPER_TABLE_IV
+
+    lines = [
+        "| scenario | controller | seeds | avg queue: mean over seeds [best, worst] | avg wait (s) | "
+        "delay (s) | gridlocked seeds |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    baselines: dict[tuple[str, str], dict[str, float]] = {}
+    for sweep in sweeps:
+        name = "preset " + json.loads((sweep / "sweep.json").read_text())["preset"]
+        seeds = {(r["scenario"], r["metric"]): r for r in _read(sweep / "over_seeds.csv")}
+        for r in _read(sweep / "summary.csv"):  # baselines run at each sweep's own delta
+            if not r["controller"].startswith("dqn_s"):
+                key = (r["scenario"], f"{r['controller']} ({name})")
+                baselines.setdefault(key, {})[r["metric"]] = float(r["mean"])
+        for scenario in dict.fromkeys(s for s, _ in seeds):
+            q, w, d = (seeds.get((scenario, m)) for m in ("avg_queue", "avg_wait", "delay"))
+            lines.append(
+                f"| {scenario} | DQN, {name} | {q['seeds']} | {float(q['mean']):.2f} "
+                f"[{float(q['best']):.2f}, {float(q['worst']):.2f}] | {float(w['mean']):.2f} "
+                f"[{float(w['best']):.2f}, {float(w['worst']):.2f}] | {float(d['mean']):.1f} | "
+                f"{q['gridlocked']} |"
+            )
+    for (scenario, controller), metrics in sorted(baselines.items()):
+        lines.append(
+            f"| {scenario} | {controller} | - | {metrics['avg_queue']:.2f} | {metrics['avg_wait']:.2f} | "
+            f"{metrics['delay']:.1f} | - |"
+        )
+    for scenario in dict.fromkeys(scenario for scenario, _ in baselines):
+        pattern = scenario.rsplit("__", 1)[-1]
+        if (pattern, pattern) in PAPER_TABLE_IV:
+            queue, wait = PAPER_TABLE_IV[(pattern, pattern)]
+            lines.append(f"| {scenario} | paper's DQN (Table IV) | - | {queue:.2f} | {wait:.2f} | - | - |")
+    return "\n".join(lines) + "\n"
 
 
 def main(argv: Sequence[str] | None = None) -> int:

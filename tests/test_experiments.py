@@ -107,3 +107,12 @@ def test_seed_sweep_and_preset_comparison_run_tiny(tmp_path):
         and "| single__P1 | DQN, preset robust | 2 |" in stdout
     )
     assert "paper's DQN (Table IV) | - | 0.72 | 9.35" in stdout
+    from marl_tsc import replicate
+
+    out = tmp_path / "replication"
+    compare = ["--compare", str(tmp_path / "paper"), str(tmp_path / "robust")]
+    assert replicate.main(["--quick", "--out", str(out), "--no-progress", "--workers", "2", *compare]) == 0
+    report = (out / "report.md").read_text()
+    assert "## Presets side by side, over training seeds" in report
+    assert "| single__P1 | DQN, preset robust | 2 |" in report
+    assert replicate.main(["--quick", "--out", str(out), "--compare", str(tmp_path / "nowhere")]) == 2
