@@ -152,3 +152,35 @@ class QueueAndPhaseObservation(Observation):
         phase = np.eye(self.layout.max_actions, dtype=np.float32)[state.phase]
         minutes = (state.time_in_phase / 60.0).astype(np.float32)[:, None]
         return np.concatenate([state.halting.astype(np.float32), phase, minutes], axis=1)
+
+
+@register_observation("queue_moving_phase")
+class QueueMovingAndPhaseObservation(Observation):
+    """Queue and moving vehicles per lane, plus the current phase and its time in green.
+
+    ## Description
+    ``queue_phase`` with, after the halting counts, the vehicles on each incoming lane that
+    are moving (speed > 0.1 m/s): the approaching platoons a queue count cannot see yet, which
+    SUMO's actuated and delay_based controllers do see through their detectors.
+
+    ## Observation Space
+    ``Box(0, inf, shape=(2 * max_lanes + max_actions + 1,), float32)``.
+
+    | index                             | meaning                                   | unit     |
+    |-----------------------------------|-------------------------------------------|----------|
+    | 0 .. max_lanes-1                  | halting vehicles per incoming lane        | vehicles |
+    | max_lanes .. 2*max_lanes-1        | moving vehicles per incoming lane         | vehicles |
+    | 2*max_lanes .. +max_actions-1     | 1 for the current phase, else 0           | -        |
+    | last                              | time in the current green / 60            | minutes  |
+    """
+
+    def space(self) -> spaces.Box:
+        width = 2 * self.layout.max_lanes + self.layout.max_actions + 1
+        return spaces.Box(0.0, np.inf, shape=(width,), dtype=np.float32)
+
+    def __call__(self, state: TrafficState) -> np.ndarray:
+        halting = state.halting.astype(np.float32)
+        moving = (state.vehicles - state.halting).astype(np.float32)
+        phase = np.eye(self.layout.max_actions, dtype=np.float32)[state.phase]
+        minutes = (state.time_in_phase / 60.0).astype(np.float32)[:, None]
+        return np.concatenate([halting, moving, phase, minutes], axis=1)

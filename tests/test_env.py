@@ -33,6 +33,25 @@ def test_spaces_and_first_observation(make_env):
     assert infos["C"]["action_mask"].tolist() == [1] * 8
 
 
+def test_moving_and_phase_observation_reads_sumo(make_env):
+    env = make_env(demand="P3", observation="queue_moving_phase", delta=5)
+    assert env.observation_space("C").shape == (12 + 12 + 8 + 1,)
+    env.reset(seed=3)
+    api, lanes = env.simulation.api, env.network.junctions["C"].incoming_lanes
+    saw_moving = False
+    for action in [2, 2, 2, 5, 5, 0]:
+        obs, *_ = env.step({"C": action})
+        o = obs["C"]
+        halting = [api.lane.getLastStepHaltingNumber(lane) for lane in lanes]
+        vehicles = [api.lane.getLastStepVehicleNumber(lane) for lane in lanes]
+        assert o[:12].tolist() == halting
+        assert o[12:24].tolist() == [v - h for v, h in zip(vehicles, halting, strict=True)]
+        assert o[24:32].tolist() == [float(k == action) for k in range(8)]
+        saw_moving |= o[12:24].sum() > 0
+    assert o[32] == pytest.approx(5 / 60)  # one decision of 5 s into phase 0
+    assert saw_moving
+
+
 def _record_signals(env, monkeypatch):
     """Spy on the real simulation: the signal state SUMO shows after every simulated second."""
     shown: list[tuple[float, str]] = []
