@@ -52,13 +52,23 @@ def box_plots(
     return path
 
 
-def learning_curves(curves: dict[str, Sequence[dict]], metrics: Sequence[str], path: Path) -> Path:
-    """One panel per metric, one line per training run (``curves[label]`` = per-episode rows)."""
+def learning_curves(curves: dict[str, Sequence[Sequence[dict]]], metrics: Sequence[str], path: Path) -> Path:
+    """One panel per metric, one line per label: ``curves[label]`` holds one or more training
+    runs (per-episode rows); several are drawn as their mean with the min-max band shaded."""
+    import numpy as np
+
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 3.4), squeeze=False)
     for ax, metric in zip(axes[0], metrics, strict=True):
-        for label, rows in curves.items():
-            ax.plot([r["episode"] for r in rows], [r[metric] for r in rows], label=label)
+        for label, runs in curves.items():
+            length = min(len(rows) for rows in runs)
+            episodes = [r["episode"] for r in runs[0][:length]]
+            values = np.array([[float(r[metric]) for r in rows[:length]] for rows in runs])
+            (line,) = ax.plot(episodes, values.mean(axis=0), label=label)
+            if len(runs) > 1:
+                ax.fill_between(
+                    episodes, values.min(axis=0), values.max(axis=0), color=line.get_color(), alpha=0.2
+                )
         ax.set_xlabel("training episode")
         ax.set_ylabel(LABELS.get(metric, metric))
         ax.grid(alpha=0.3)

@@ -103,7 +103,7 @@ def run(
     write_csv(out / "training.csv", agent.log)
     from marl_tsc.plots import learning_curves
 
-    learning_curves({probe.scenario.name: agent.log}, ["avg_queue", "avg_wait"], out / "training.png")
+    learning_curves({probe.scenario.name: [agent.log]}, ["avg_queue", "avg_wait"], out / "training.png")
     train_wall = time.perf_counter() - started
     if agent.episode > before and (out / "eval").exists():
         shutil.rmtree(out / "eval")  # never resume an evaluation of an older model

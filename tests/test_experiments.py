@@ -111,8 +111,10 @@ def test_seed_sweep_and_preset_comparison_run_tiny(tmp_path):
 
     out = tmp_path / "replication"
     compare = ["--compare", str(tmp_path / "paper"), str(tmp_path / "robust")]
-    assert replicate.main(["--quick", "--out", str(out), "--no-progress", "--workers", "2", *compare]) == 0
+    args = ["--quick", "--seeds", "0", "--out", str(out), "--no-progress", "--workers", "2", *compare]
+    assert replicate.main(args) == 0
     report = (out / "report.md").read_text()
+    assert "Ours: mean over 2 runs, 95% CI half-widths in brackets" in report  # one training seed
     assert "## Presets side by side, over training seeds" in report
     assert "| single__P1 | DQN, preset robust | 2 |" in report
     assert replicate.main(["--quick", "--out", str(out), "--compare", str(tmp_path / "nowhere")]) == 2

@@ -34,21 +34,38 @@ def test_quick_replication_writes_every_artefact(quick):
         "fig5_avg_queue.png",
         "fig5_avg_wait.png",
         "fig5_improvement.csv",
-        "models/P1.pt",
-        "models/P3.pt",
-        "training/P2.csv",
+        "rl_vs_benchmarks.csv",
+        "table4_by_seed.csv",
+        "models/P1_s0.pt",
+        "models/P3_s1.pt",
+        "training/P2_s1.csv",
         "eval/episodes.csv",
     ):
         assert (tmp_path / name).stat().st_size > 0, name
-    assert any((tmp_path / "tensorboard" / "P1").iterdir())
+    assert any((tmp_path / "tensorboard" / "P1_s0").iterdir())
     results = json.loads((tmp_path / "results.json").read_text())
-    assert len(results["table4"]) == 12
+    assert results["seeds"] == [0, 1]  # quick mode trains two seeds per pattern
+    assert len(results["table4"]) == 12 and len(results["table4_by_seed"]) == 24
     report = (tmp_path / "report.md").read_text()
-    # the report's numbers are the measured ones
+    # the report's numbers are the measured ones: each cell is the mean over the seeds' models
     cell = next(r for r in results["table4"] if (r["train"], r["test"]) == ("P2", "P3"))
-    assert f"{cell['avg_queue']:.2f} (±{cell['avg_queue_ci95']:.2f})" in report
+    per_seed = [r["avg_queue"] for r in results["table4_by_seed"] if (r["train"], r["test"]) == ("P2", "P3")]
+    assert cell["seeds"] == 2 and cell["avg_queue"] == pytest.approx(sum(per_seed) / 2)
+    assert (cell["avg_queue_best"], cell["avg_queue_worst"]) == (min(per_seed), max(per_seed))
+    assert f"{cell['avg_queue']:.2f} [{cell['avg_queue_best']:.2f}, {cell['avg_queue_worst']:.2f}]" in report
+    # the seeds' models differ (independent training), and every benchmark is compared per seed
+    assert per_seed[0] != per_seed[1]
+    against = {(r["benchmark"], r["demand"]) for r in results["rl_vs_benchmarks"]}
+    assert against == {(b, d) for b in rep.BENCHMARKS for d in rep.TEST_PATTERNS}
+    assert all(r["seeds"] == 2 for r in results["rl_vs_benchmarks"])
     assert "0.72 / 9.35" in report  # the paper's own Table IV beside ours
     assert "27-73%" in report and "42-79%" in report
+
+
+def test_bad_training_seeds_are_named(tmp_path, capsys):
+    assert rep.main(["--quick", "--out", str(tmp_path), "--seeds", "-1"]) == 2
+    assert "--seeds [-1]: expected one or more training seeds >= 0" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
 
 
 def test_paper_preset_is_table_ii():
