@@ -235,6 +235,7 @@ def replicate(
         "table4_by_seed": by_seed,
         "improvement_vs_delay_based": improvement,
         "rl_vs_benchmarks": beats_benchmarks(against),
+        "generalisation": generalisation(evaluation.rows),
         "fig5_means": fig5_means(evaluation.summary, seeds),
         "wall_s": {"training": train_wall, "evaluation": evaluation.wall_s, "total": wall},
         "versions": versions(),
@@ -341,33 +342,44 @@ def fig5_means(summary: list[dict], seeds: Sequence[int]) -> list[dict]:
     return out
 
 
+def seeds_verdict(pairs: list[dict]) -> dict[str, Any]:
+    """Over the models in ``pairs`` (rows of :func:`~marl_tsc.stats.paired` for one pattern and
+    one reference): how many are significantly lower on both queue and wait (paired 95% CI below
+    0), how many significantly higher on either, and the mean, lowest and highest improvement
+    (percent of the reference's mean)."""
+    cell = {(r["controller"], r["metric"]): r for r in pairs}
+    models = sorted({c for c, _ in cell})
+    better = [m for m in models if all(cell[(m, k)]["ci95_high"] < 0 for k in ("avg_queue", "avg_wait"))]
+    worse = [m for m in models if any(cell[(m, k)]["ci95_low"] > 0 for k in ("avg_queue", "avg_wait"))]
+    row: dict[str, Any] = {"seeds": len(models), "better": len(better), "worse": len(worse)}
+    for metric in ("avg_queue", "avg_wait"):
+        pct = [cell[(m, metric)]["improvement_pct"] for m in models]
+        row |= {f"{metric}_pct": sum(pct) / len(pct), f"{metric}_pct_min": min(pct)}
+        row[f"{metric}_pct_max"] = max(pct)
+    return row
+
+
 def beats_benchmarks(against: dict[str, list[dict]]) -> list[dict]:
-    """Per benchmark and pattern: training seeds whose matched model is significantly lower
-    (paired 95% CI below 0) on both queue and wait, significantly higher on either, and the
-    mean, lowest and highest improvement over seeds (percent of the benchmark's mean)."""
-    out = []
-    for benchmark, rows in against.items():
-        for demand in TEST_PATTERNS:
-            cell = {(r["controller"], r["metric"]): r for r in rows if r["demand"] == demand}
-            models = sorted({c for c, _ in cell})
-            better = [
-                m
-                for m in models
-                if cell[(m, "avg_queue")]["ci95_high"] < 0 and cell[(m, "avg_wait")]["ci95_high"] < 0
-            ]
-            worse = [
-                m
-                for m in models
-                if cell[(m, "avg_queue")]["ci95_low"] > 0 or cell[(m, "avg_wait")]["ci95_low"] > 0
-            ]
-            row: dict[str, Any] = {"benchmark": benchmark, "demand": demand, "seeds": len(models)}
-            row |= {"better": len(better), "worse": len(worse)}
-            for metric in ("avg_queue", "avg_wait"):
-                pct = [cell[(m, metric)]["improvement_pct"] for m in models]
-                row |= {f"{metric}_pct": sum(pct) / len(pct), f"{metric}_pct_min": min(pct)}
-                row[f"{metric}_pct_max"] = max(pct)
-            out.append(row)
-    return out
+    """Per benchmark and pattern, :func:`seeds_verdict` of the matched RL models (Fig. 5's)."""
+    return [
+        {"benchmark": b, "demand": d} | seeds_verdict([r for r in rows if r["demand"] == d])
+        for b, rows in against.items()
+        for d in TEST_PATTERNS
+    ]
+
+
+def generalisation(rows: list[dict], reference: str = "max_pressure") -> list[dict]:
+    """Per (train, test) pattern, :func:`seeds_verdict` of the models trained on ``train``
+    (one per seed) against ``reference`` on ``test``: the paper's Table IV question, paired."""
+    pairs = [
+        p for p in paired(rows, ["avg_queue", "avg_wait"], reference) if p["controller"].startswith("rl_")
+    ]
+    return [
+        {"train": t, "test": d, "reference": reference}
+        | seeds_verdict([p for p in pairs if p["demand"] == d and p["controller"].startswith(f"rl_{t}_s")])
+        for t in TRAIN_PATTERNS
+        for d in TEST_PATTERNS
+    ]
 
 
 def versions() -> dict[str, str]:
@@ -522,10 +534,33 @@ def report(results: dict, trained: dict[tuple[str, int], dict]) -> str:
             f"{r['avg_queue_pct']:.1f}% [{r['avg_queue_pct_min']:.1f}, {r['avg_queue_pct_max']:.1f}] | "
             f"{r['avg_wait_pct']:.1f}% [{r['avg_wait_pct_min']:.1f}, {r['avg_wait_pct_max']:.1f}] |"
         )
+    lines += [
+        "",
+        "## Generalisation against max-pressure, over training seeds",
+        "",
+        "Each model trained on the row's pattern, paired with max-pressure on the column's pattern: "
+        "seeds significantly better on both queue and wait / seeds (significantly worse on either), "
+        "queue improvement mean over seeds [lowest, highest].",
+        "",
+        *header,
+    ]
+    gen = {(r["train"], r["test"]): r for r in results["generalisation"]}
+    for train_p in TRAIN_PATTERNS:
+        row = [
+            f"{g['better']}/{g['seeds']} ({g['worse']} worse), {g['avg_queue_pct']:.1f}% "
+            f"[{g['avg_queue_pct_min']:.1f}, {g['avg_queue_pct_max']:.1f}]"
+            for g in (gen[(train_p, t)] for t in TEST_PATTERNS)
+        ]
+        lines.append(f"| {train_p} | " + " | ".join(row) + " |")
     everywhere = [
         p
         for p in TEST_PATTERNS
         if all(r["better"] == r["seeds"] for r in results["rl_vs_benchmarks"] if r["demand"] == p)
+    ]
+    general = [
+        f"{g['train']}->{g['test']}"
+        for g in results["generalisation"]
+        if g["train"] != g["test"] and g["better"] == g["seeds"]
     ]
     lines += [
         "",
@@ -533,6 +568,8 @@ def report(results: dict, trained: dict[tuple[str, int], dict]) -> str:
         "",
         "- Patterns where every seed's RL beats every benchmark on both queue and wait: "
         f"{everywhere or 'none'}.",
+        "- Train -> test pairs (test != train) where every seed's model beats max-pressure on both: "
+        f"{general or 'none'}.",
         "- See docs/replication.md for the choices the paper left open and a discussion of the differences.",
         "",
     ]

@@ -58,6 +58,10 @@ def test_quick_replication_writes_every_artefact(quick):
     against = {(r["benchmark"], r["demand"]) for r in results["rl_vs_benchmarks"]}
     assert against == {(b, d) for b in rep.BENCHMARKS for d in rep.TEST_PATTERNS}
     assert all(r["seeds"] == 2 for r in results["rl_vs_benchmarks"])
+    cells = {(r["train"], r["test"]): r for r in results["generalisation"]}
+    assert set(cells) == {(t, d) for t in rep.TRAIN_PATTERNS for d in rep.TEST_PATTERNS}
+    assert all(r["seeds"] == 2 and r["reference"] == "max_pressure" for r in cells.values())
+    assert "## Generalisation against max-pressure, over training seeds" in report
     assert "0.72 / 9.35" in report  # the paper's own Table IV beside ours
     assert "27-73%" in report and "42-79%" in report
 
