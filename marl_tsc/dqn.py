@@ -77,6 +77,11 @@ class DQNConfig:
     """rewards are multiplied by this before learning (1: the paper's raw rewards)"""
     obs_scale: float = 1.0
     """observations are multiplied by this before the network (1: raw queue counts)"""
+    dueling: bool = False
+    """dueling head: Q = V(s) + A(s, a) - mean_a A(s, a) (Wang et al. 2016); False: one linear head"""
+    n_step: int = 1
+    """n-step returns: learn from r_t + gamma r_{t+1} + ... + gamma^(n-1) r_{t+n-1} and bootstrap
+    from s_{t+n} with gamma^n (shorter at the episode's end); 1: the paper's one-step target"""
     torch_threads: int = 1
     """torch CPU threads for the learner (small networks run fastest on one)"""
 
@@ -88,6 +93,8 @@ class DQNConfig:
                 f"need 0 < gamma <= 1 and 1 <= batch_size <= buffer_size; got gamma={self.gamma}, "
                 f"batch_size={self.batch_size}, buffer_size={self.buffer_size}"
             )
+        if self.n_step < 1:
+            raise ValueError(f"n_step must be >= 1, got {self.n_step}")
         self.hidden = tuple(int(h) for h in self.hidden)
 
 
@@ -95,21 +102,34 @@ class DQNConfig:
 class QNetwork(nn.Module):
     """MLP from an observation (obs_dim,) to one Q-value per action (n_actions,).
 
-    Works on any leading batch shape: (..., obs_dim) -> (..., n_actions).
+    Works on any leading batch shape: (..., obs_dim) -> (..., n_actions). With ``dueling`` the
+    last hidden layer feeds a value head V (1) and an advantage head A (n_actions), combined as
+    ``V + A - mean(A)`` (Wang et al., 2016).
     """
 
-    def __init__(self, obs_dim: int, n_actions: int, hidden: tuple[int, ...] = (64, 64)) -> None:
+    def __init__(
+        self, obs_dim: int, n_actions: int, hidden: tuple[int, ...] = (64, 64), dueling: bool = False
+    ) -> None:
         super().__init__()
+        self.obs_dim, self.n_actions, self.dueling = obs_dim, n_actions, dueling
         layers: list[nn.Module] = []
         width = obs_dim
         for size in hidden:
             layers += [nn.Linear(width, size), nn.ReLU()]
             width = size
-        layers.append(nn.Linear(width, n_actions))
+        if dueling:
+            self.value = nn.Linear(width, 1)
+            self.advantage = nn.Linear(width, n_actions)
+        else:
+            layers.append(nn.Linear(width, n_actions))
         self.net = nn.Sequential(*layers)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.net(obs)
+        if not self.dueling:
+            return self.net(obs)
+        features = self.net(obs)
+        advantage = self.advantage(features)
+        return self.value(features) + advantage - advantage.mean(dim=-1, keepdim=True)
 
 
 def masked(q: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -135,6 +155,7 @@ class ReplayBuffer:
         self.rewards = np.zeros((self.slots, n_agents), dtype=np.float32)
         self.terminated = np.zeros((self.slots, n_agents), dtype=np.float32)
         self.next_mask = np.ones((self.slots, n_agents, n_actions), dtype=np.int8)
+        self.steps = np.ones((self.slots, n_agents), dtype=np.float32)
         self.pos = 0
         self.full = False
 
@@ -142,12 +163,15 @@ class ReplayBuffer:
         """Stored transitions (all agents)."""
         return (self.slots if self.full else self.pos) * self.n_agents
 
-    def add(self, obs, actions, rewards, next_obs, terminated, next_mask) -> None:
-        """Store one decision step of every agent; arrays shaped (n_agents, ...)."""
+    def add(self, obs, actions, rewards, next_obs, terminated, next_mask, steps: int = 1) -> None:
+        """Store one decision step of every agent; arrays shaped (n_agents, ...). With n-step
+        returns, ``rewards`` is the discounted sum over ``steps`` decisions and ``next_obs`` the
+        observation ``steps`` decisions later."""
         i = self.pos
         self.obs[i], self.next_obs[i] = obs, next_obs
         self.actions[i], self.rewards[i] = actions, rewards
         self.terminated[i], self.next_mask[i] = terminated, next_mask
+        self.steps[i] = steps
         self.pos = (self.pos + 1) % self.slots
         self.full = self.full or self.pos == 0
 
@@ -163,10 +187,11 @@ class ReplayBuffer:
             "next_obs": self.next_obs[slot, agent],
             "terminated": self.terminated[slot, agent],
             "next_mask": self.next_mask[slot, agent],
+            "steps": self.steps[slot, agent],
         }
 
     def state_dict(self) -> dict[str, Any]:
-        names = ("obs", "next_obs", "actions", "rewards", "terminated", "next_mask", "pos", "full")
+        names = ("obs", "next_obs", "actions", "rewards", "terminated", "next_mask", "steps", "pos", "full")
         return {k: copy.deepcopy(getattr(self, k)) for k in names}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -217,7 +242,8 @@ def td_target(
 
     ``y = r + gamma * (1 - terminated) * Q_target(s', argmax_a' Q_online(s', a'))`` (double DQN),
     or ``max_a' Q_target(s', a')`` when ``double`` is False. Invalid next actions are masked.
-    Truncation at the horizon is not termination, so those transitions bootstrap.
+    Truncation at the horizon is not termination, so those transitions bootstrap. With n-step
+    returns the batch has ``steps`` (batch,) and the discount is ``gamma ** steps``.
     """
     with torch.no_grad():
         target_q = masked(target_network(batch["next_obs"]), batch["next_mask"])
@@ -226,7 +252,8 @@ def td_target(
             next_value = target_q.gather(-1, best).squeeze(-1)
         else:
             next_value = target_q.max(dim=-1).values
-        return batch["rewards"] + gamma * (1.0 - batch["terminated"]) * next_value
+        discount = gamma ** batch["steps"] if "steps" in batch else gamma
+        return batch["rewards"] + discount * (1.0 - batch["terminated"]) * next_value
 
 
 def huber(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
@@ -242,7 +269,7 @@ def learn_step(
     config: DQNConfig,
 ) -> float:
     """One gradient step on a minibatch; returns the loss."""
-    batch = {k: torch.as_tensor(v) for k, v in batch_np.items()}
+    batch = {k: torch.as_tensor(v) for k, v in batch_np.items() if k != "steps" or config.n_step > 1}
     batch["obs"] = batch["obs"] * config.obs_scale
     batch["next_obs"] = batch["next_obs"] * config.obs_scale
     batch["rewards"] = batch["rewards"] * config.reward_scale
@@ -324,7 +351,7 @@ class Agent:
         self.config = config
         self.obs_dim, self.n_actions, self.n_agents = obs_dim, n_actions, n_agents
         torch.manual_seed(seed)
-        self.q = QNetwork(obs_dim, n_actions, config.hidden)
+        self.q = QNetwork(obs_dim, n_actions, config.hidden, config.dueling)
         self.target = copy.deepcopy(self.q)
         self.optimizer = make_optimizer(self.q, config)
         self.buffer = ReplayBuffer(config.buffer_size, n_agents, obs_dim, n_actions)
@@ -524,6 +551,8 @@ class _Episode:
     episode_return: float = 0.0
     losses: list[float] = field(default_factory=list)
     counts: np.ndarray | None = None
+    pending: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=list)
+    """n-step returns: (obs, actions, reward) of the decisions not stored yet"""
 
 
 def run_training(
@@ -574,15 +603,14 @@ def run_training(
             next_obs, next_mask = _batch(agents, observations, infos)
             reward = np.array([rewards[a] for a in agents], dtype=np.float32)
             terminated = np.array([terminations[a] for a in agents], dtype=np.float32)
-            agent.buffer.add(
-                episode.obs, actions[i * n : (i + 1) * n], reward, next_obs, terminated, next_mask
-            )
+            done = all(truncations[a] or terminations[a] for a in agents)
+            store(agent, episode, actions[i * n : (i + 1) * n], reward, next_obs, terminated, next_mask, done)
             episode.episode_return += float(reward.mean())
             episode.obs, episode.mask = next_obs, next_mask
             now = next(iter(infos.values()))["time"]
             agent.sim_seconds += now - episode.time
             episode.time = now
-            if all(truncations[a] or terminations[a] for a in agents):
+            if done:
                 ended.append((k, infos))
 
         if len(agent.buffer) >= config.dqn.batch_size:
@@ -600,6 +628,35 @@ def run_training(
             agent.episode += 1
             finished(_log_row(agent, episode, next(iter(infos.values()))["episode"]))
             start(k)
+
+
+def store(
+    agent: Agent,
+    episode: _Episode,
+    actions: np.ndarray,
+    reward: np.ndarray,
+    next_obs: np.ndarray,
+    terminated: np.ndarray,
+    next_mask: np.ndarray,
+    done: bool,
+) -> None:
+    """Put one env step of every agent into the replay buffer (arrays (n_agents, ...)).
+
+    One-step returns (``n_step`` 1) store it as it is. With n-step returns the step waits in
+    ``episode.pending`` until n rewards are in; the oldest pending decision is then stored with
+    ``sum_j gamma^j r_{t+j}`` and the observation n decisions later. When the episode ends,
+    every pending decision is stored with the rewards it has (fewer than n steps), bootstrapping
+    from the last observation unless terminated (truncation at the horizon bootstraps)."""
+    n, gamma = agent.config.n_step, agent.config.gamma
+    if n == 1:
+        agent.buffer.add(episode.obs, actions, reward, next_obs, terminated, next_mask)
+        return
+    episode.pending.append((episode.obs, actions, reward))
+    while episode.pending and (len(episode.pending) == n or done):
+        steps = len(episode.pending)
+        discounted = sum(gamma**j * r for j, (_, _, r) in enumerate(episode.pending))
+        obs, first_actions, _ = episode.pending.pop(0)
+        agent.buffer.add(obs, first_actions, discounted, next_obs, terminated, next_mask, steps)
 
 
 def _log_row(agent: Agent, episode: _Episode, metrics: dict) -> dict[str, float]:

@@ -210,3 +210,61 @@ def test_validation_keeps_the_best_model_and_leaves_training_unchanged(tmp_path)
     assert [{k: v for k, v in r.items() if k not in drop} for r in checked.log] == [
         {k: v for k, v in r.items() if k not in drop} for r in plain.log
     ]  # validation draws nothing from the training's generators
+
+
+def test_n_step_target_discounts_by_the_steps_taken():
+    online = TableQ([[1.0, 5.0, 3.0], [4.0, 0.0, 2.0]])
+    target = TableQ([[10.0, 2.0, 7.0], [1.0, 8.0, 6.0]])
+    y = td_target(online, target, _batch(steps=torch.tensor([3.0, 1.0])), gamma=0.5, double=True)
+    assert y.tolist() == pytest.approx([1.0 + 0.125 * 2.0, -2.0 + 0.5 * 1.0])
+
+
+def test_dueling_head_is_value_plus_centred_advantage():
+    torch.manual_seed(0)
+    q = QNetwork(4, 3, hidden=(5,), dueling=True)
+    obs = torch.rand(6, 4)
+    features = q.net(obs)
+    advantage = q.advantage(features)
+    expected = q.value(features) + advantage - advantage.mean(dim=-1, keepdim=True)
+    assert torch.allclose(q(obs), expected)
+    assert torch.allclose(q(obs).mean(dim=-1), q.value(features).squeeze(-1), atol=1e-6)
+
+
+def _stored(tmp_path, name, **dqn):
+    """One short episode without learning (batch larger than the episode): the same actions
+    whatever n_step is, so the buffers differ only by how rewards are summed."""
+    config = DQNConfig(batch_size=64, buffer_size=64, gamma=0.5, **dqn)
+    agent = train(
+        TrainConfig(episodes=1, seed=4, env_options={"horizon": 100}, dqn=config, checkpoint=tmp_path / name)
+    )
+    assert agent.updates == 0
+    filled = agent.buffer.pos
+    return {
+        k: getattr(agent.buffer, k)[:filled, 0] for k in ("obs", "actions", "rewards", "next_obs", "steps")
+    }
+
+
+def test_n_step_transitions_sum_the_next_rewards(tmp_path):
+    one = _stored(tmp_path, "one.pt")
+    three = _stored(tmp_path, "three.pt", n_step=3)
+    r, t = one["rewards"], len(one["rewards"])
+    assert t >= 5 and len(three["rewards"]) == t  # every decision is stored once
+    assert three["actions"].tolist() == one["actions"].tolist()
+    assert three["obs"].tolist() == one["obs"].tolist()
+    for k in range(t):
+        steps = min(3, t - k)  # the last two decisions have fewer rewards left in the episode
+        assert three["steps"][k] == steps
+        assert three["rewards"][k] == pytest.approx(sum(0.5**j * r[k + j] for j in range(steps)))
+        assert three["next_obs"][k].tolist() == one["next_obs"][k + steps - 1].tolist()
+    assert r.any()  # the rewards are not all zero, so the sums are tested
+
+
+def test_dueling_n_step_model_trains_and_is_a_controller(tmp_path, make_env):
+    config = DQNConfig(dueling=True, n_step=3, **TINY_DQN)
+    train(TrainConfig(episodes=1, env_options=TINY_ENV, dqn=config, checkpoint=tmp_path / "m.pt"))
+    controller = DQNController(tmp_path / "m.pt")
+    assert controller.q.dueling
+    metrics = run_episode(make_env(**TINY_ENV), controller, seed=5)
+    assert metrics["seconds"] == 100
+    with pytest.raises(ValueError, match="n_step must be >= 1, got 0"):
+        DQNConfig(n_step=0)

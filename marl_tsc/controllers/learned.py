@@ -35,7 +35,7 @@ class DQNController(Controller):
         self.checkpoint = Path(checkpoint)
         self.obs_scale = float(config.get("obs_scale", 1.0))
         self.obs_dim, self.n_actions = shape["obs_dim"], shape["n_actions"]
-        self.q = QNetwork(self.obs_dim, self.n_actions, tuple(config["hidden"]))
+        self.q = QNetwork(self.obs_dim, self.n_actions, tuple(config["hidden"]), config.get("dueling", False))
         self.q.load_state_dict(state["q"])
         self.q.eval()
         self.epsilon = epsilon
@@ -48,7 +48,8 @@ class DQNController(Controller):
         controller = cls.__new__(cls)
         controller.checkpoint = Path("<in memory>")
         controller.obs_scale = float(obs_scale)
-        controller.obs_dim, controller.n_actions = linears[0].in_features, linears[-1].out_features
+        controller.obs_dim = getattr(q, "obs_dim", linears[0].in_features)
+        controller.n_actions = getattr(q, "n_actions", linears[-1].out_features)
         controller.q, controller.epsilon = q, epsilon
         return controller
 
