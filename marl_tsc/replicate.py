@@ -231,6 +231,7 @@ def replicate(
         "seeds": seeds,
         "quick": quick,
         "env_options": env_options,
+        "dqn": asdict(spec.dqn),
         "table4": table4,
         "table4_by_seed": by_seed,
         "improvement_vs_delay_based": improvement,
@@ -578,7 +579,7 @@ def report(results: dict, trained: dict[tuple[str, int], dict]) -> str:
         "",
         "| choice | ours |",
         "|---|---|",
-        "| Q-network (Fig. 3 unavailable) | MLP 12 -> 64 -> 64 -> 8, ReLU |",
+        f"| Q-network (Fig. 3 unavailable) | {q_network(results['dqn'])} |",
         "| epsilon schedule | exponential in decision steps, 0.9 -> 0.05, time constant `eps_decay` |",
         "| learning start | first update once the replay holds one minibatch; one update per decision |",
         "| network size / lane layout | 150 m arms, 3 lanes: through+right, through, left |",
@@ -591,6 +592,14 @@ def report(results: dict, trained: dict[tuple[str, int], dict]) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def q_network(dqn: dict) -> str:
+    """The Q-network of a preset in words, e.g.
+    ``MLP: observation (...) -> 64 -> 64 -> 8 phases, ReLU, linear head``."""
+    layers = " -> ".join(str(h) for h in dqn["hidden"])
+    head = "dueling head (V + A - mean A)" if dqn.get("dueling") else "linear head"
+    return f"MLP: observation (12 queues in the paper's state) -> {layers} -> 8 phases, ReLU, {head}"
 
 
 def _cell(c: dict, many: bool) -> str:
