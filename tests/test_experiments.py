@@ -118,3 +118,21 @@ def test_seed_sweep_and_preset_comparison_run_tiny(tmp_path):
     assert "## Presets side by side, over training seeds" in report
     assert "| single__P1 | DQN, preset robust | 2 |" in report
     assert replicate.main(["--quick", "--out", str(out), "--compare", str(tmp_path / "nowhere")]) == 2
+
+
+def test_every_committed_sweep_and_preset_loads():
+    from marl_tsc.presets import load_preset
+    from marl_tsc.sweep import load_sweep
+
+    sweeps = sorted((ROOT / "experiments" / "sweeps").glob("*.toml"))
+    assert len(sweeps) >= 5
+    for path in sweeps:
+        config = load_sweep(path)
+        assert config.nets and config.preset, path
+    robust = load_preset("robust")
+    assert robust.env["observation"] == "queue_moving_phase" and robust.validate_every > 0
+    # the sweeps that document numbers measured before ablation round 3 pin that observation
+    pinned = ["seeds_robust.toml", "seeds_robust_p2p4.toml", "seeds_grid3x3_queue.toml"]
+    assert all(
+        load_sweep(ROOT / "experiments" / "sweeps" / name).env == {"observation": "queue"} for name in pinned
+    )
