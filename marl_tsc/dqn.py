@@ -463,9 +463,12 @@ def train(config: TrainConfig, on_episode: Callable[[dict], None] | None = None)
     agent = Agent(obs_dim, n_actions, len(agents), config.dqn, config.seed)
     if config.checkpoint is not None and Path(config.checkpoint).exists():
         state = load_checkpoint(config.checkpoint)
-        if state["shape"] != {"obs_dim": obs_dim, "n_actions": n_actions, "n_agents": len(agents)}:
+        shape = {"obs_dim": obs_dim, "n_actions": n_actions, "n_agents": len(agents)}
+        if state["shape"] != shape:
             raise ValueError(
-                f"checkpoint {config.checkpoint} was trained on another network: {state['shape']}"
+                f"checkpoint {config.checkpoint} was trained on another network or observation: "
+                f"{state['shape']}, this run has {shape}; it would resume from it: remove it or "
+                "choose another output folder"
             )
         agent.load_state_dict(state)
 

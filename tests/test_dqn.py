@@ -268,3 +268,20 @@ def test_dueling_n_step_model_trains_and_is_a_controller(tmp_path, make_env):
     assert metrics["seconds"] == 100
     with pytest.raises(ValueError, match="n_step must be >= 1, got 0"):
         DQNConfig(n_step=0)
+
+
+def test_resuming_a_checkpoint_of_another_observation_is_named(tmp_path):
+    config = TrainConfig(
+        episodes=1, env_options=TINY_ENV, dqn=DQNConfig(**TINY_DQN), checkpoint=tmp_path / "m.pt"
+    )
+    train(config)
+    other = TrainConfig(
+        episodes=2,
+        env_options={**TINY_ENV, "observation": "queue_phase"},
+        dqn=DQNConfig(**TINY_DQN),
+        checkpoint=tmp_path / "m.pt",
+    )
+    with pytest.raises(
+        ValueError, match=r"m.pt was trained on another network or observation: .*'obs_dim': 12"
+    ):
+        train(other)
