@@ -645,15 +645,12 @@ def store(
 ) -> None:
     """Put one env step of every agent into the replay buffer (arrays (n_agents, ...)).
 
-    One-step returns (``n_step`` 1) store it as it is. With n-step returns the step waits in
-    ``episode.pending`` until n rewards are in; the oldest pending decision is then stored with
-    ``sum_j gamma^j r_{t+j}`` and the observation n decisions later. When the episode ends,
-    every pending decision is stored with the rewards it has (fewer than n steps), bootstrapping
-    from the last observation unless terminated (truncation at the horizon bootstraps)."""
+    The step waits in ``episode.pending`` until n = ``n_step`` rewards are in (at once for the
+    one-step return); the oldest pending decision is then stored with ``sum_j gamma^j r_{t+j}``
+    and the observation n decisions later. When the episode ends, every pending decision is
+    stored with the rewards it has (fewer than n steps), bootstrapping from the last observation
+    unless terminated (truncation at the horizon bootstraps)."""
     n, gamma = agent.config.n_step, agent.config.gamma
-    if n == 1:
-        agent.buffer.add(episode.obs, actions, reward, next_obs, terminated, next_mask)
-        return
     episode.pending.append((episode.obs, actions, reward))
     while episode.pending and (len(episode.pending) == n or done):
         steps = len(episode.pending)
