@@ -9,7 +9,9 @@ or of the env (``delta``, ``reward``, ``observation``). Every (variant, seed) tr
 process; the final model is then evaluated greedily on ``--runs`` validation seeds (200000 + r,
 disjoint from the evaluation seeds) on the training pattern. Writes ``ablation.csv`` (one row per
 variant and seed) and ``ablation.md`` (mean, std and worst seed per variant) into ``--out``.
-A run counts as gridlocked when its mean final queue exceeds 30 vehicles (2.5 per lane).
+A model counts as gridlocked when its mean queue exceeds ``marl_tsc.metrics.GRIDLOCK_QUEUE``
+(2 veh/lane), the definition every study uses (rounds 1-4 of docs/ablation.md used a mean final
+queue above 30 vehicles).
 """
 
 from __future__ import annotations
@@ -25,13 +27,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from marl_tsc.dqn import DQNConfig, TrainConfig, train  # noqa: E402
+from marl_tsc.dqn import DQNConfig  # noqa: E402
 from marl_tsc.executor import LocalPool  # noqa: E402
 from marl_tsc.files import write_csv, write_text  # noqa: E402
+from marl_tsc.metrics import gridlocked  # noqa: E402
 from marl_tsc.presets import load_preset  # noqa: E402
 from marl_tsc.seeds import validation_seed  # noqa: E402
+from marl_tsc.training import TrainConfig, train  # noqa: E402
 
-GRIDLOCK_FINAL_QUEUE = 30.0
 DQN_KEYS = {f.name for f in fields(DQNConfig)}
 
 
@@ -52,7 +55,7 @@ def parse_variant(text: str) -> tuple[str, dict, dict]:
 def job(task: dict) -> dict:
     from marl_tsc.controllers import DQNController
     from marl_tsc.env import TrafficSignalEnv
-    from marl_tsc.evaluate import run_episode
+    from marl_tsc.episode import run_episode
 
     base = load_preset("paper")
     dqn = replace(base.dqn, **task["dqn"])
@@ -81,7 +84,7 @@ def job(task: dict) -> dict:
         "variant": task["variant"],
         "seed": task["seed"],
         **mean,
-        "gridlock": mean["final_queue"] > GRIDLOCK_FINAL_QUEUE,
+        "gridlock": gridlocked(mean["avg_queue"]),
         "last_train_queue": agent.log[-1]["avg_queue"],
         "settings": json.dumps({**task["dqn"], **task["env"]}),
     }

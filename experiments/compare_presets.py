@@ -16,7 +16,7 @@ sys.path.insert(0, str(ROOT))
 
 def main(argv: list[str] | None = None) -> int:
     from marl_tsc.files import write_text
-    from marl_tsc.sweep import compare_sweeps
+    from marl_tsc.paper_report import compare_sweeps
 
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter

@@ -5,7 +5,7 @@
 For each ``actors`` value K, in a fresh process: train ``episodes`` episodes of preset
 ``robust`` (K = 0: the simulation in the learner's process; K >= 1: K actor processes,
 :mod:`marl_tsc.rollouts`). Timed inside the learner: SUMO stepping (``Simulation.step``, only
-in-process), the batched forward pass choosing actions (``Agent.act``) and the learning steps
+in-process), the batched forward pass choosing actions (``Learner.act``) and the learning steps
 (``learn_step``); the rest is env bookkeeping, replay and (K >= 1) waiting for actors. Reports
 wall time, simulated seconds per wall second, agent decisions per second and the fractions.
 Writes ``training_speed.csv`` and ``training_speed.md``.
@@ -28,7 +28,7 @@ def measure(task: dict) -> dict:
     """One training run in this (fresh) process, with timers around the three parts."""
     from dataclasses import replace
 
-    from marl_tsc import dqn
+    from marl_tsc import dqn, learner, training
     from marl_tsc.presets import load_preset
     from marl_tsc.sim import Simulation
 
@@ -45,11 +45,11 @@ def measure(task: dict) -> dict:
         return wrapper
 
     Simulation.step = timed("sumo", Simulation.step)
-    dqn.Agent.act = timed("act", dqn.Agent.act)
-    dqn.learn_step = timed("learn", dqn.learn_step)
+    learner.Learner.act = timed("act", learner.Learner.act)
+    training.learn_step = timed("learn", dqn.learn_step)
     spec = load_preset("robust")
     options = {**spec.env, "horizon": task["horizon"]}
-    config = dqn.TrainConfig(
+    config = training.TrainConfig(
         net=task["net"],
         demand="P1",
         episodes=task["episodes"],
@@ -59,7 +59,7 @@ def measure(task: dict) -> dict:
         actors=task["actors"],
     )
     start = time.perf_counter()
-    agent = dqn.train(config)
+    agent = training.train(config)
     wall = time.perf_counter() - start
     sim_seconds = sum(row["seconds"] for row in agent.log)
     decisions = sum(v for row in agent.log for k, v in row.items() if k.startswith("action_"))

@@ -16,6 +16,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from marl_tsc import scenario as scenarios
+from marl_tsc.display import ensure_display
 from marl_tsc.metrics import EpisodeMetrics
 from marl_tsc.observations import OBSERVATIONS
 from marl_tsc.rewards import REWARDS
@@ -100,6 +101,12 @@ class EnvOptions:
 
 OPTION_NAMES = tuple(f.name for f in fields(EnvOptions))
 DEFAULT_HORIZON = 1800  # seconds: the paper's episode (section IV-B)
+
+
+def episode_length(scenario: scenarios.Scenario, options: dict[str, Any]) -> int:
+    """Seconds an episode of ``scenario`` lasts under env ``options``: the option ``horizon``,
+    else the scenario's own window (a ``.sumocfg``'s ``end - begin``), else 1800."""
+    return options.get("horizon") or scenario.duration or DEFAULT_HORIZON
 
 
 class TrafficSignalEnv(ParallelEnv):
@@ -230,7 +237,7 @@ class TrafficSignalEnv(ParallelEnv):
         for routes in self.scenario.route_files:
             scenarios.check_routes(routes, self.network)
 
-        self.horizon = self.options.horizon or self.scenario.duration or DEFAULT_HORIZON
+        self.horizon = episode_length(self.scenario, {"horizon": self.options.horizon})
         try:
             phases = {
                 tls: junction_phases(junction, self.options.phases)
@@ -283,8 +290,6 @@ class TrafficSignalEnv(ParallelEnv):
         del options
         self._close_sim()
         if self.render_mode == "rgb_array":
-            from marl_tsc.display import ensure_display
-
             ensure_display()
             if self._frames is None:
                 self._frames = Path(tempfile.mkdtemp(prefix="marl_tsc_frames_"))

@@ -1,4 +1,5 @@
-"""Writing result files atomically: write a temporary file beside the target, then rename."""
+"""Files: result files written atomically (a temporary file beside the target, then rename),
+TOML read with clear errors, and where the shipped data lives."""
 
 from __future__ import annotations
 
@@ -17,12 +18,15 @@ else:  # pragma: no cover - Python 3.10
 
 
 def atomic_write(path: Path, write: Callable[[Path], Any]) -> Path:
-    """Call ``write(tmp)`` then rename ``tmp`` to ``path``; a failure leaves ``path`` untouched."""
+    """Call ``write(tmp)``, flush ``tmp`` to disk, then rename it to ``path``; a failure leaves
+    ``path`` untouched and no temporary file behind."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         write(tmp)
+        with tmp.open("rb") as handle:
+            os.fsync(handle.fileno())
         os.replace(tmp, path)
     finally:
         if tmp.exists():
@@ -59,3 +63,17 @@ def read_toml(path: Path) -> dict[str, Any]:
         return tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as err:
         raise ValueError(f"{path} is not valid TOML: {err}") from err
+
+
+_PACKAGE = Path(__file__).resolve().parent
+_SOURCE_LAYOUT = {"networks": "networks", "presets": "experiments/presets"}
+
+
+def package_data(name: str) -> Path:
+    """The folder of shipped data ``name`` (``"networks"`` or ``"presets"``): inside the
+    installed package (``marl_tsc/data/<name>``, where the wheel puts it), else in the source
+    tree's layout (``networks/``, ``experiments/presets/``)."""
+    installed = _PACKAGE / "data" / name
+    if installed.is_dir():
+        return installed
+    return _PACKAGE.parent / _SOURCE_LAYOUT[name]

@@ -70,3 +70,14 @@ class EpisodeMetrics:
             "collisions": float(self.collisions),
             "seconds": float(self.seconds),
         }
+
+
+GRIDLOCK_QUEUE = 2.0
+"""veh/lane: a model (or run) whose mean ``avg_queue`` exceeds this counts as gridlocked; the
+paper's controllers stay below 1.5 on every pattern (Table IV), so 2 is well past any working
+policy on its intersection."""
+
+
+def gridlocked(avg_queue: float) -> bool:
+    """Whether a mean queue (veh/lane) means gridlock (:data:`GRIDLOCK_QUEUE`)."""
+    return avg_queue > GRIDLOCK_QUEUE

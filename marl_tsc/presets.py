@@ -1,5 +1,6 @@
 """Presets: TOML files naming the env options, the learner's hyper-parameters and the training
-budget. Shipped presets live in ``experiments/presets/`` (``paper``: Table II exactly); any path
+budget. Shipped presets live in ``experiments/presets/`` (in an installed wheel:
+``marl_tsc/data/presets/``) (``paper``: Table II exactly); any path
 to a ``.toml`` file works too. Unknown sections or keys are errors, named."""
 
 from __future__ import annotations
@@ -9,9 +10,9 @@ from pathlib import Path
 
 from marl_tsc.dqn import DQNConfig
 from marl_tsc.env import OPTION_NAMES
-from marl_tsc.files import read_toml
+from marl_tsc.files import package_data, read_toml
 
-PRESETS_DIR = Path(__file__).resolve().parent.parent / "experiments" / "presets"
+PRESETS_DIR = package_data("presets")
 
 
 @dataclass(frozen=True)

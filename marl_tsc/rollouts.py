@@ -1,6 +1,6 @@
 """Environments for the trainer, in this process or in actor processes.
 
-The trainer (:func:`marl_tsc.dqn.train`) drives K environments through one small interface:
+The trainer (:func:`marl_tsc.training.train`) drives K environments through one small interface:
 ``reset_async(seed)`` / ``step_async(actions)`` start work, ``wait()`` returns its result (what
 ``env.reset`` / ``env.step`` return). Sending to every actor before waiting on any lets K
 simulations run at once while the learner does one batched forward pass for all K x N agents.
@@ -21,13 +21,14 @@ import contextlib
 import multiprocessing
 from typing import Any
 
+from marl_tsc.env import TrafficSignalEnv
+from marl_tsc.executor import init_ray
+
 
 class InlineEnv:
     """An env in this process behind the async interface (work happens in ``*_async``)."""
 
     def __init__(self, env_kwargs: dict[str, Any]) -> None:
-        from marl_tsc.env import TrafficSignalEnv
-
         self.env = TrafficSignalEnv(**env_kwargs)
         self._result: Any = None
 
@@ -47,8 +48,6 @@ class InlineEnv:
 
 def _serve(conn: Any, env_kwargs: dict[str, Any]) -> None:
     """Actor process: one env, commands from the learner until "close"; errors go back."""
-    from marl_tsc.env import TrafficSignalEnv
-
     env, broken = None, None
     try:
         env = TrafficSignalEnv(**env_kwargs)
@@ -113,8 +112,6 @@ class _EnvServer:
     """The Ray actor class: one env per actor."""
 
     def __init__(self, env_kwargs: dict[str, Any]) -> None:
-        from marl_tsc.env import TrafficSignalEnv
-
         self.env = TrafficSignalEnv(**env_kwargs)
 
     def reset(self, seed: int) -> Any:
@@ -163,8 +160,6 @@ def make_envs(
     if backend == "local":
         return [ProcessEnv(env_kwargs) for _ in range(actors)]
     if backend == "ray":
-        from marl_tsc.executor import init_ray
-
         ray = init_ray(address, actors + 1)
         return [RayEnv(env_kwargs, ray) for _ in range(actors)]
     raise ValueError(f"unknown backend {backend!r}; expected 'local' or 'ray'")

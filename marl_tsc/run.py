@@ -7,13 +7,14 @@
 
 Every signalised junction is an agent; all agents share one Q-network (one batched forward pass
 per decision step, all transitions in one replay: independent learners). After training, the
-greedy agents and the baselines (max-pressure, fixed-time, green-wave fixed-time on networks
+greedy agents (label ``dqn``) and the baselines (max-pressure, fixed-time, green-wave fixed-time on networks
 with more than one junction, actuated, delay_based) run on the same evaluation seeds (common
 random numbers). A ``.sumocfg`` brings its own routes and its begin / end window; junctions
 without the paper's layout choose among their own program's green phases (action masks pad the
 shared network), and ``fixed`` runs the network's own programs. Output under ``--out`` (default
 ``results/run/{net}__{demand}__{seed}``, ``{stem}__{seed}`` for a file):
-``model.pt`` (checkpoint, resumable), ``training.csv``, ``training.png``, ``tensorboard/``, and
+``model.pt`` (checkpoint, resumable; ``model.best.pt`` the validation-selected model),
+``training.csv``, ``training.png``, ``tensorboard/``, and
 the evaluation files of :mod:`marl_tsc.evaluate` in ``eval/`` (episodes, summary with 95% CIs,
 paired differences against max-pressure, box plots, report).
 """
@@ -21,24 +22,27 @@ paired differences against max-pressure, box plots, report).
 from __future__ import annotations
 
 import argparse
-import shutil
 import sys
-import time
 from collections.abc import Sequence
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from marl_tsc import evaluate as ev
 from marl_tsc import scenario as scenarios
 from marl_tsc.display import DisplayError
+from marl_tsc.env import TrafficSignalEnv
+from marl_tsc.evaluation import EVALUATION_SEED
 from marl_tsc.executor import ExecutorError, add_arguments
-from marl_tsc.files import write_csv
+from marl_tsc.pipeline import EvaluationPlan, ModelJob, run_study, training_config
+from marl_tsc.plots import learning_curves
 from marl_tsc.presets import load_preset
 from marl_tsc.signal import is_paper_layout
 from marl_tsc.sim import SimulationError, gui_binary
+from marl_tsc.tables import summary_table
+from marl_tsc.watch import watch
 
 BASELINES = ("max_pressure", "fixed", "green_wave", "actuated", "delay_based")
+"""the baselines ``run`` compares with (green_wave only on networks of the paper's junctions)"""
+MODEL = "dqn"  # the trained model's label in the tables
 
 
 def run(
@@ -59,16 +63,9 @@ def run(
     address: str | None = None,
 ) -> dict[str, Any]:
     """Train, evaluate and report; returns the evaluation summary rows and file paths."""
-    from marl_tsc.dqn import TrainConfig, load_checkpoint, model_to_use, train
-    from marl_tsc.env import TrafficSignalEnv
-
-    started = time.perf_counter()
     spec = load_preset(preset)
-    env_options = dict(spec.env)
-    if horizon is not None:
-        env_options["horizon"] = horizon
-    if observation is not None:
-        env_options["observation"] = observation
+    overrides = {"horizon": horizon, "observation": observation}
+    env_options = {**spec.env, **{k: v for k, v in overrides.items() if v is not None}}
     routes = [str(r) for r in route_files]
     probe = TrafficSignalEnv(net=net, demand=demand, route_files=routes or None, **env_options)
     label = probe.scenario.name.replace("/", "__")  # "grid3x3/P1", or a file's stem
@@ -77,64 +74,50 @@ def run(
     baselines = [
         b for b in BASELINES if b != "green_wave" or (len(probe.possible_agents) > 1 and paper_layout)
     ]
-    # what the evaluation calls the demand: a pattern name, a .sumocfg's name, or route files
-    demands = [demand] if scenarios.is_named(net) else (routes or [probe.scenario.name])
-
-    checkpoint = out / "model.pt"
-    before = load_checkpoint(checkpoint)["counters"]["episode"] if checkpoint.exists() else 0
-    config = TrainConfig(
-        net=net,
-        demand=demand,
-        route_files=tuple(routes),
+    demands = [demand] if scenarios.is_named(net) else (routes or None)
+    config = training_config(
+        spec,
+        net,
+        demand,
+        seed,
+        out / "model.pt",
         episodes=episodes,
-        seed=seed,
+        route_files=routes,
         env_options=env_options,
-        dqn=replace(spec.dqn),
-        checkpoint=checkpoint,
-        validate_every=spec.validate_every,
-        validation_runs=spec.validation_runs,
         tensorboard=out / "tensorboard",
         progress=progress,
         actors=actors,
         backend=backend,
         address=address,
     )
-    agent = train(config)
-    write_csv(out / "training.csv", agent.log)
-    from marl_tsc.plots import learning_curves
-
-    learning_curves({probe.scenario.name: [agent.log]}, ["avg_queue", "avg_wait"], out / "training.png")
-    train_wall = time.perf_counter() - started
-    if agent.episode > before and (out / "eval").exists():
-        shutil.rmtree(out / "eval")  # never resume an evaluation of an older model
-
-    controllers = ["shared_dqn", *baselines]
-    model = model_to_use(checkpoint)  # the validation-selected model when the preset validates
-    options = {"shared_dqn": {"controller": "dqn", "checkpoint": str(model)}}
-    evaluation = ev.evaluate(
-        net,
-        demands,
-        controllers,
-        runs,
-        out / "eval",
-        workers=workers,
-        reference="max_pressure",
+    plan = EvaluationPlan(net, demands, (MODEL, *baselines), runs, out / "eval", reference="max_pressure")
+    study = run_study(
+        [ModelJob(MODEL, config, out / "training.csv")],
+        [plan],
         env_options=env_options,
-        controller_options=options,
+        workers=workers,
+        train_workers=1,
+        backend="local" if actors else backend,
+        address=None if actors else address,
         progress=progress,
-        backend=backend,
-        address=address,
+        strict=False,
     )
+    if MODEL not in study.trained:
+        raise RuntimeError(study.failures[0]["error"])
+    trained = study.trained[MODEL]
+    learning_curves({probe.scenario.name: [trained.log]}, ["avg_queue", "avg_wait"], out / "training.png")
+    evaluation = study.evaluations[0]
     return {
-        "controllers": controllers,
+        "controllers": [MODEL, *baselines],
         "summary": evaluation.summary,
         "paired": evaluation.paired,
         "failures": evaluation.failures,
         "out": out,
-        "wall_s": {"training": train_wall, "evaluation": evaluation.wall_s},
+        "wall_s": study.wall_s,
         "agents": len(probe.possible_agents),
-        "demands": demands,
-        "model": model,
+        "demands": list(dict.fromkeys(s["demand"] for s in evaluation.summary)),
+        "episodes": len(trained.log),
+        "model": trained.model,
     }
 
 
@@ -194,22 +177,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.backend,
             args.address,
         )
-    except (ValueError, TypeError, FileNotFoundError, ExecutorError) as err:
+    except (ValueError, TypeError, FileNotFoundError, RuntimeError, ExecutorError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(
         f"\n{args.net} / {', '.join(result['demands'])}: {result['agents']} agents, "
-        f"{args.episodes} training episodes, "
+        f"{result['episodes']} training episodes, "
         f"{args.runs} evaluation runs (mean [95% CI])"
     )
     labels = list(dict.fromkeys(s["demand"] for s in result["summary"]))
     for metric in ("avg_queue", "avg_wait", "delay"):
-        print(f"\n{metric}\n" + ev.summary_table(result["summary"], result["controllers"], labels, metric))
+        print(f"\n{metric}\n" + summary_table(result["summary"], result["controllers"], labels, metric))
     if args.gui:
-        from marl_tsc.watch import watch
-
         try:
-            watch(checkpoint=result["model"], seed=ev.EVALUATION_SEED)
+            watch(checkpoint=result["model"], seed=EVALUATION_SEED)
         except (SimulationError, DisplayError) as err:
             print(f"error: {err}", file=sys.stderr)
             return 2

@@ -1,6 +1,7 @@
 """Scenarios: which network and route files a name stands for, checked before SUMO sees them.
 
-Named scenarios live in the repository's ``networks/`` folder (``$MARL_TSC_NETWORKS`` overrides):
+Named scenarios live in the repository's ``networks/`` folder (in an installed wheel
+``marl_tsc/data/networks/``; ``$MARL_TSC_NETWORKS`` overrides):
 
 | net             | demands          | files                                                  |
 |-----------------|------------------|--------------------------------------------------------|
@@ -21,6 +22,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from generators import named
+from marl_tsc.files import package_data
 from marl_tsc.topology import Network, NetworkFileError
 
 PATTERNS = ("P1", "P2", "P3", "P4")
@@ -29,8 +31,7 @@ NAMED_DEMANDS = {"single": PATTERNS}  # shipped in networks/
 
 def networks_dir() -> Path:
     """The folder of shipped scenarios."""
-    default = Path(__file__).resolve().parent.parent / "networks"
-    return Path(os.environ.get("MARL_TSC_NETWORKS", default))
+    return Path(os.environ.get("MARL_TSC_NETWORKS", package_data("networks")))
 
 
 @dataclass(frozen=True)
@@ -106,6 +107,48 @@ def is_named(net: str | os.PathLike) -> bool:
 def is_config(net: str | os.PathLike) -> bool:
     """True for a SUMO configuration file (which carries its own demand)."""
     return str(net).endswith(".sumocfg")
+
+
+@dataclass(frozen=True)
+class Demand:
+    """One demand of a network, decoded once from what the user typed.
+
+    Attributes:
+        label: its name in result tables: the pattern (``"P1"``), a route file's stem, or a
+            ``.sumocfg``'s name (its own routes).
+        pattern: the env's ``demand`` argument (a pattern name, or None for files).
+        route_files: the env's ``route_files`` (route files replacing or giving the demand).
+    """
+
+    label: str
+    pattern: str | None = None
+    route_files: tuple[str, ...] = ()
+
+    def env_kwargs(self, net: str | os.PathLike) -> dict:
+        """``net``, ``demand`` and ``route_files`` of :class:`~marl_tsc.env.TrafficSignalEnv`."""
+        return {"net": str(net), "demand": self.pattern, "route_files": list(self.route_files) or None}
+
+
+def demands_of(net: str | os.PathLike, demands: list[str] | tuple[str, ...] | None = None) -> list[Demand]:
+    """Decode the demands given for ``net``: pattern names on a named network (default P1-P4);
+    on a ``.sumocfg`` its own routes (labelled by its name; route files replace them); on a
+    ``.net.xml`` route files (required: ValueError otherwise)."""
+    if is_named(net):
+        return [Demand(str(d), str(d)) for d in demands or PATTERNS]
+    own = Path(net).name.removesuffix(".sumocfg")
+    if not demands:
+        if is_config(net):
+            return [Demand(own)]
+        raise ValueError(
+            f"net {str(net)!r} is a .net.xml: give its route files as demands (--demand a.rou.xml)"
+        )
+    decoded = []
+    for demand in demands:
+        if is_config(net) and not str(demand).endswith(".xml"):
+            decoded.append(Demand(str(demand), str(demand)))  # the .sumocfg's own routes, by name
+        else:
+            decoded.append(Demand(Path(demand).name.removesuffix(".rou.xml"), None, (str(demand),)))
+    return decoded
 
 
 def resolve(

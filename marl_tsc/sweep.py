@@ -28,24 +28,20 @@ retried once, then reported in ``sweep.md`` and by a non-zero exit code.
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import sys
-import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from marl_tsc import evaluate as ev
 from marl_tsc import scenario as scenarios
 from marl_tsc.controllers import CONTROLLERS
-from marl_tsc.dqn import model_to_use
-from marl_tsc.executor import ExecutorError, add_arguments, make_executor
+from marl_tsc.evaluation import EVALUATION_SEED
+from marl_tsc.executor import ExecutorError, add_arguments
 from marl_tsc.files import read_toml, write_csv, write_json, write_text
+from marl_tsc.metrics import GRIDLOCK_QUEUE, gridlocked
+from marl_tsc.pipeline import LEARNED, EvaluationPlan, ModelJob, run_study, training_config
 from marl_tsc.presets import load_preset
-
-LEARNED = "dqn"
 
 
 @dataclass(frozen=True)
@@ -59,7 +55,7 @@ class SweepConfig:
     preset: str = "robust"
     episodes: int | None = None
     runs: int = 10
-    eval_seed: int = ev.EVALUATION_SEED
+    eval_seed: int = EVALUATION_SEED
     env: dict = field(default_factory=dict)
 
 
@@ -95,48 +91,21 @@ def load_sweep(path: Path) -> SweepConfig:
     return config
 
 
-def _groups(config: SweepConfig) -> list[tuple[str, str | None, str]]:
-    """(net, demand for the env, label) per evaluated scenario."""
+def _groups(config: SweepConfig) -> list[tuple[str, scenarios.Demand, str]]:
+    """(net, demand, label) per evaluated scenario."""
     groups = []
     for net in config.nets:
-        if scenarios.is_named(net):
-            groups += [(net, d, f"{net}__{d}") for d in config.demands or scenarios.PATTERNS]
-        elif scenarios.is_config(net):
-            name = Path(net).name.removesuffix(".sumocfg")
-            groups.append((net, None, name))
-        else:
+        if not (scenarios.is_named(net) or scenarios.is_config(net)):
             raise ValueError(f"sweep net {net!r}: expected a network name or a .sumocfg path")
+        for demand in scenarios.demands_of(net, list(config.demands) if scenarios.is_named(net) else None):
+            label = f"{net}__{demand.label}" if scenarios.is_named(net) else demand.label
+            groups.append((net, demand, label))
     return groups
 
 
-def train_task(job: dict[str, Any]) -> dict[str, Any]:
-    """Worker: train (or resume) one model; returns its label and episodes trained."""
-    from marl_tsc.dqn import DQNConfig, TrainConfig, train
-
-    config = TrainConfig(
-        net=job["net"],
-        demand=job["demand"],
-        episodes=job["episodes"],
-        seed=job["seed"],
-        env_options=job["env_options"],
-        dqn=DQNConfig(**job["dqn"]),
-        checkpoint=Path(job["checkpoint"]),
-        validate_every=job["validate_every"],
-        validation_runs=job["validation_runs"],
-        tensorboard=Path(job["checkpoint"]).parent.parent / "tensorboard" / job["label"],
-    )
-    start = time.perf_counter()
-    agent = train(config)
-    write_csv(Path(job["checkpoint"]).with_suffix(".csv"), agent.log)
-    return {"label": job["label"], "episodes": agent.episode, "wall_s": time.perf_counter() - start}
-
-
-def _finished(checkpoint: Path, episodes: int) -> bool:
-    if not checkpoint.exists():
-        return False
-    from marl_tsc.dqn import load_checkpoint
-
-    return load_checkpoint(checkpoint)["counters"]["episode"] >= episodes
+def model_label(seed: int) -> str:
+    """Label of a scenario's model with training seed ``seed`` in its evaluation: ``dqn_s0``."""
+    return f"{LEARNED}_s{seed}"
 
 
 def run_sweep(
@@ -149,79 +118,63 @@ def run_sweep(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Run (or resume) a sweep into ``out``; returns the evaluation summaries and failures."""
-    started = time.perf_counter()
     out = Path(out)
     spec = load_preset(config.preset)
     env_options = {**spec.env, **config.env}
-    episodes = config.episodes or spec.episodes
     groups = _groups(config)
     write_json(out / "sweep.json", asdict(config))
-
-    jobs = []
-    if LEARNED in config.controllers:
-        for net, demand, label in groups:
-            for seed in config.train_seeds:
-                checkpoint = out / "models" / f"{label}__s{seed}.pt"
-                job = {
-                    "label": f"{label}__s{seed}",
-                    "net": net,
-                    "demand": demand,
-                    "seed": seed,
-                    "episodes": episodes,
-                    "env_options": env_options,
-                    "dqn": asdict(replace(spec.dqn)),
-                    "validate_every": spec.validate_every,
-                    "validation_runs": spec.validation_runs,
-                    "checkpoint": str(checkpoint),
-                }
-                if not _finished(checkpoint, episodes):
-                    jobs.append(job)
-    executor = make_executor(backend, workers, address)
-    failures: list[dict] = []
-    for outcome in executor.run(train_task, jobs) if jobs else ():
-        if outcome.error is not None:
-            failures.append({"task": outcome.task["label"], "error": outcome.error})
-            print(f"training {outcome.task['label']} failed: {outcome.error}", file=sys.stderr)
-    train_wall = time.perf_counter() - started
-
-    failed_models = {f["task"] for f in failures}
-    results = []
+    learned = LEARNED in config.controllers
+    baselines = tuple(c for c in config.controllers if c != LEARNED)
+    jobs, plans = [], []
     for net, demand, label in groups:
-        controllers = [c for c in config.controllers if c != LEARNED]
-        controller_options = {}
-        if LEARNED in config.controllers:
-            for seed in config.train_seeds:
-                if f"{label}__s{seed}" in failed_models:
-                    continue
-                name = f"dqn_s{seed}"
-                controllers.append(name)
-                checkpoint = out / "models" / f"{label}__s{seed}.pt"
-                model = str(model_to_use(checkpoint))
-                controller_options[name] = {"controller": LEARNED, "checkpoint": model}
-        evaluation = ev.evaluate(
-            net,
-            [demand] if demand else [],
-            controllers,
-            config.runs,
-            out / "eval" / label,
-            workers=workers,
-            seed=config.eval_seed,
-            reference=controllers[0],
-            env_options=env_options,
-            controller_options=controller_options,
-            progress=progress,
-            backend=backend,
-            address=address,
+        seeds = config.train_seeds if learned else ()
+        for seed in seeds:
+            checkpoint = out / "models" / f"{label}__s{seed}.pt"
+            train = training_config(
+                spec,
+                net,
+                demand.pattern,
+                seed,
+                checkpoint,
+                episodes=config.episodes,
+                route_files=demand.route_files,
+                env_options=config.env,
+                tensorboard=out / "tensorboard" / f"{label}__s{seed}",
+            )
+            jobs.append(ModelJob(f"{label}__s{seed}", train))
+        models = {model_label(seed): f"{label}__s{seed}" for seed in seeds}
+        controllers = (*baselines, *models)
+        plans.append(
+            EvaluationPlan(
+                net,
+                (demand.label,) if scenarios.is_named(net) else None,
+                controllers,
+                config.runs,
+                out / "eval" / label,
+                reference=controllers[0],
+                seed=config.eval_seed,
+                models=models,
+            )
         )
-        for failure in evaluation.failures:
-            failures.append({"task": f"{label}: {asdict(failure.task)}", "error": failure.error})
+    study = run_study(
+        jobs,
+        plans,
+        env_options=env_options,
+        workers=workers,
+        backend=backend,
+        address=address,
+        progress=progress,
+        strict=False,
+    )
+    results = []
+    for (_, _, label), evaluation in zip(groups, study.evaluations, strict=True):
         results += [{"scenario": label, **row} for row in evaluation.summary]
     write_csv(out / "summary.csv", results)
     if over_seeds(results):
         write_csv(out / "over_seeds.csv", over_seeds(results))
-    wall = {"training": train_wall, "total": time.perf_counter() - started}
-    write_text(out / "sweep.md", _report(config, results, failures, wall, len(jobs), backend))
-    return {"summary": results, "failures": failures, "wall_s": wall, "trained": len(jobs)}
+    trained = sum(1 for model in study.trained.values() if model.trained_now)
+    write_text(out / "sweep.md", _report(config, results, study.failures, study.wall_s, trained, backend))
+    return {"summary": results, "failures": study.failures, "wall_s": study.wall_s, "trained": trained}
 
 
 def _report(
@@ -246,9 +199,6 @@ def _report(
     lines += ["", f"## Failed tasks (after retries): {len(failures)}", ""]
     lines += [f"- {f['task']}: {f['error']}" for f in failures] or ["none"]
     return "\n".join(lines) + "\n"
-
-
-GRIDLOCK_QUEUE = 2.0  # veh/lane: a seed whose mean avg_queue exceeds this counts as gridlocked
 
 
 def over_seeds(rows: list[dict]) -> list[dict]:
@@ -283,7 +233,7 @@ def over_seeds(rows: list[dict]) -> list[dict]:
                     "best": min(values),
                     "worst": max(values),
                     "worst_seed": worst,
-                    "gridlocked": sum(q > GRIDLOCK_QUEUE for q in queues),
+                    "gridlocked": sum(gridlocked(q) for q in queues),
                 }
             )
     return out
@@ -306,51 +256,6 @@ def _over_seeds(rows: list[dict]) -> list[str]:
             f"{r['best']:.2f} | {r['worst']:.2f} ({r['worst_seed']}) | {r['gridlocked']} |"
         )
     return lines
-
-
-def _read(path: Path) -> list[dict]:
-    with path.open(newline="", encoding="utf-8") as handle:
-        return list(csv.DictReader(handle))
-
-
-def compare_sweeps(sweeps: Sequence[Path]) -> str:
-    """Markdown: the trained models of sweeps over training seeds (e.g. one per preset) side by
-    side, with each sweep's baselines and the paper's own Table IV cell (trained and tested on
-    the same pattern)."""
-    from marl_tsc.replicate import PAPER_TABLE_IV
-
-    lines = [
-        "| scenario | controller | seeds | avg queue: mean over seeds [best, worst] | avg wait (s) | "
-        "delay (s) | gridlocked seeds |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    baselines: dict[tuple[str, str], dict[str, float]] = {}
-    for sweep in sweeps:
-        name = "preset " + json.loads((sweep / "sweep.json").read_text())["preset"]
-        seeds = {(r["scenario"], r["metric"]): r for r in _read(sweep / "over_seeds.csv")}
-        for r in _read(sweep / "summary.csv"):  # baselines run at each sweep's own delta
-            if not r["controller"].startswith("dqn_s"):
-                key = (r["scenario"], f"{r['controller']} ({name})")
-                baselines.setdefault(key, {})[r["metric"]] = float(r["mean"])
-        for scenario in dict.fromkeys(s for s, _ in seeds):
-            q, w, d = (seeds.get((scenario, m)) for m in ("avg_queue", "avg_wait", "delay"))
-            lines.append(
-                f"| {scenario} | DQN, {name} | {q['seeds']} | {float(q['mean']):.2f} "
-                f"[{float(q['best']):.2f}, {float(q['worst']):.2f}] | {float(w['mean']):.2f} "
-                f"[{float(w['best']):.2f}, {float(w['worst']):.2f}] | {float(d['mean']):.1f} | "
-                f"{q['gridlocked']} |"
-            )
-    for (scenario, controller), metrics in sorted(baselines.items()):
-        lines.append(
-            f"| {scenario} | {controller} | - | {metrics['avg_queue']:.2f} | {metrics['avg_wait']:.2f} | "
-            f"{metrics['delay']:.1f} | - |"
-        )
-    for scenario in dict.fromkeys(scenario for scenario, _ in baselines):
-        pattern = scenario.rsplit("__", 1)[-1]
-        if (pattern, pattern) in PAPER_TABLE_IV:
-            queue, wait = PAPER_TABLE_IV[(pattern, pattern)]
-            lines.append(f"| {scenario} | paper's DQN (Table IV) | - | {queue:.2f} | {wait:.2f} | - | - |")
-    return "\n".join(lines) + "\n"
 
 
 def main(argv: Sequence[str] | None = None) -> int:

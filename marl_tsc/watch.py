@@ -21,6 +21,10 @@ from typing import Any
 
 from marl_tsc.controllers import ControllerError, make_controller
 from marl_tsc.display import DisplayError
+from marl_tsc.env import TrafficSignalEnv
+from marl_tsc.episode import run_episode
+from marl_tsc.learner import load_checkpoint, trained_run
+from marl_tsc.seeds import EVALUATION_BASE
 from marl_tsc.sim import SimulationError
 
 
@@ -29,44 +33,42 @@ def watch(
     demand: str | None = None,
     controller: str = "dqn",
     checkpoint: Path | None = None,
-    seed: int = 100000,
+    seed: int = EVALUATION_BASE,
     frames: Path | None = None,
     env_options: dict[str, Any] | None = None,
 ) -> dict[str, float]:
-    """Run one episode in sumo-gui (or headless with ``frames``); returns its metrics."""
-    from marl_tsc.dqn import load_checkpoint
-    from marl_tsc.env import TrafficSignalEnv
+    """Run one episode in sumo-gui (or headless with ``frames``); returns its metrics.
 
+    The episode is the evaluation's (:func:`marl_tsc.episode.run_episode`): the controller gets
+    the same env options, SUMO program and seed as when it is evaluated."""
     options: dict[str, Any] = {}
+    routes = None
     if checkpoint is not None:
-        trained = load_checkpoint(Path(checkpoint)).get("extra", {}).get("train", {})
+        trained = trained_run(load_checkpoint(Path(checkpoint)))
         net = net or trained.get("net")
         demand = demand or trained.get("demand")
         options |= trained.get("env_options", {})
         routes = list(trained.get("route_files", ())) or None
-    else:
-        routes = None
     options |= env_options or {}
     if net is None:
         raise ValueError("give --net (or a --checkpoint that names its network)")
     policy = make_controller(controller, **({"checkpoint": str(checkpoint)} if checkpoint else {}))
     mode = "rgb_array" if frames is not None else "human"
-    extra = policy.env_options(TrafficSignalEnv(net=net, demand=demand, route_files=routes).network, ())
-    env = TrafficSignalEnv(net=net, demand=demand, route_files=routes, render_mode=mode, **options, **extra)
-    try:
-        policy.check(env)
-        observations, infos = env.reset(seed=seed)
-        policy.reset(env, seed)
-        count = 0
-        while env.agents:
-            observations, _, _, _, infos = env.step(policy.act(observations, infos))
-            if frames is not None:
-                from matplotlib.image import imsave
+    probe = TrafficSignalEnv(net=net, demand=demand, route_files=routes, **options)
+    options |= policy.env_options(probe.scenario, probe.network, options)
+    env = TrafficSignalEnv(net=net, demand=demand, route_files=routes, render_mode=mode, **options)
+    count = 0
 
-                count += 1
-                Path(frames).mkdir(parents=True, exist_ok=True)
-                imsave(Path(frames) / f"frame_{count:05d}.png", env.render())
-        return next(iter(infos.values()))["episode"]
+    def record(env: Any, infos: dict) -> None:
+        nonlocal count
+        from matplotlib.image import imsave
+
+        count += 1
+        Path(frames).mkdir(parents=True, exist_ok=True)
+        imsave(Path(frames) / f"frame_{count:05d}.png", env.render())
+
+    try:
+        return run_episode(env, policy, seed, record if frames is not None else None)
     finally:
         env.close()
 

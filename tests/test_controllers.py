@@ -10,7 +10,7 @@ import pytest
 from generators.demand import Flow, write_routes
 from marl_tsc.controllers import BASELINES, ControllerError, make_controller
 from marl_tsc.controllers.programs import RING, FixedTime, webster_splits
-from marl_tsc.evaluate import run_episode
+from marl_tsc.episode import run_episode
 from marl_tsc.scenario import resolve
 from marl_tsc.sim import LaneReading, Simulation
 from marl_tsc.topology import read_network
@@ -20,7 +20,7 @@ from tests.conftest import SINGLE
 def _env_for(name, make_env, demand="P1", route_files=None, **options):
     scenario = resolve("single", demand, route_files)
     controller = make_controller(name)
-    extra = controller.env_options(read_network(scenario.net_file), scenario.route_files)
+    extra = controller.env_options(scenario, read_network(scenario.net_file), options)
     env = make_env(demand=demand, route_files=route_files, **options, **extra)
     return env, controller
 

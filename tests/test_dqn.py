@@ -10,19 +10,11 @@ import torch
 from torch import nn
 
 from marl_tsc.controllers import DQNController, make_controller
-from marl_tsc.dqn import (
-    DQNConfig,
-    QNetwork,
-    ReplayBuffer,
-    TrainConfig,
-    agent_from_checkpoint,
-    epsilon,
-    huber,
-    select_actions,
-    td_target,
-    train,
-)
-from marl_tsc.evaluate import run_episode
+from marl_tsc.dqn import DQNConfig, QNetwork, ReplayBuffer, epsilon, huber, select_actions, td_target
+from marl_tsc.episode import run_episode
+from marl_tsc.evaluation import validate
+from marl_tsc.learner import best_checkpoint, learner_from_checkpoint, load_checkpoint, model_to_use
+from marl_tsc.training import TrainConfig, train
 
 TINY_ENV = {"horizon": 100}
 TINY_DQN = {"batch_size": 8, "buffer_size": 64}
@@ -153,7 +145,7 @@ def test_checkpoint_resume_is_identical_to_uninterrupted_training(tmp_path):
     strip = lambda row: {k: v for k, v in row.items() if k not in ("wall_s", "sim_seconds_per_s")}  # noqa: E731
     assert [strip(r) for r in straight.log] == [strip(r) for r in resumed.log]
 
-    loaded = agent_from_checkpoint(tmp_path / "straight.pt")
+    loaded = learner_from_checkpoint(tmp_path / "straight.pt")
     obs = np.random.default_rng(0).random((1, 12)).astype(np.float32) * 5
     mask = np.ones((1, 8), np.int8)
     assert loaded.act(obs, mask).tolist() == straight.act(obs, mask).tolist()  # same RNG state too
@@ -179,8 +171,6 @@ def test_bad_checkpoint_is_named(tmp_path):
 
 
 def test_validation_keeps_the_best_model_and_leaves_training_unchanged(tmp_path):
-    from marl_tsc.dqn import best_checkpoint, load_checkpoint, model_to_use
-
     def run(validate_every, out):
         config = TrainConfig(
             net="single",
@@ -193,7 +183,7 @@ def test_validation_keeps_the_best_model_and_leaves_training_unchanged(tmp_path)
             validate_every=validate_every,
             validation_runs=2,
         )
-        return train(config)
+        return train(config, validate if validate_every else None)
 
     plain = run(0, tmp_path / "plain")
     checked = run(1, tmp_path / "validated")
@@ -257,6 +247,36 @@ def test_n_step_transitions_sum_the_next_rewards(tmp_path):
         assert three["rewards"][k] == pytest.approx(sum(0.5**j * r[k + j] for j in range(steps)))
         assert three["next_obs"][k].tolist() == one["next_obs"][k + steps - 1].tolist()
     assert r.any()  # the rewards are not all zero, so the sums are tested
+
+
+def test_validation_needs_a_validate_function(tmp_path):
+    config = TrainConfig(episodes=1, env_options=TINY_ENV, dqn=DQNConfig(**TINY_DQN), validate_every=1)
+    with pytest.raises(ValueError, match="validate_every > 0 needs a validate function"):
+        train(config)
+
+
+def test_a_checkpoint_evaluates_in_the_env_it_was_trained_in(tmp_path):
+    """A model trained at delta 5 with the robust observation runs at delta 5 with no flags,
+    and an option that contradicts its training is refused, naming both values."""
+    from marl_tsc import evaluation
+
+    env_options = {**TINY_ENV, "delta": 5, "observation": "queue_moving_phase"}
+    train(
+        TrainConfig(
+            episodes=1, env_options=env_options, dqn=DQNConfig(**TINY_DQN), checkpoint=tmp_path / "m.pt"
+        )
+    )
+    options = {"dqn": {"checkpoint": str(tmp_path / "m.pt")}}
+    (task,) = evaluation.plan(
+        "single", ["P1"], ["dqn"], runs=1, env_options=TINY_ENV, controller_options=options
+    )
+    assert task.env_options["delta"] == 5 and task.env_options["observation"] == "queue_moving_phase"
+    row = evaluation.episode_task(task)
+    assert row["throughput"] > 0 and row["model"] == evaluation.model_hash(options["dqn"])
+    with pytest.raises(ValueError, match=r"delta=10 \(trained with delta=5\)"):
+        evaluation.plan(
+            "single", ["P1"], ["dqn"], runs=1, env_options={"delta": 10}, controller_options=options
+        )
 
 
 def test_dueling_n_step_model_trains_and_is_a_controller(tmp_path, make_env):

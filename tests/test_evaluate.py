@@ -8,7 +8,8 @@ import networkx as nx
 import pytest
 
 from generators.netconvert import build_network
-from marl_tsc import evaluate as ev
+from marl_tsc import evaluate as evaluate_cli
+from marl_tsc import evaluation as ev
 from marl_tsc.controllers import ControllerError
 from marl_tsc.signal import PhaseLayoutError
 
@@ -145,7 +146,7 @@ def test_a_t_junction_runs_on_its_program_phases_and_refuses_the_paper_phases(tm
 
 
 def test_cli_prints_a_table(tmp_path, capsys):
-    code = ev.main(
+    code = evaluate_cli.main(
         [
             "--demand",
             "P3",
@@ -171,5 +172,5 @@ def test_cli_prints_a_table(tmp_path, capsys):
 
 
 def test_cli_bad_controller_option(tmp_path, capsys):
-    assert ev.main(["--runs", "1", "--out", str(tmp_path), "--set", "fixed.bogus=1"]) == 2
+    assert evaluate_cli.main(["--runs", "1", "--out", str(tmp_path), "--set", "fixed.bogus=1"]) == 2
     assert "no option(s) ['bogus']" in capsys.readouterr().err

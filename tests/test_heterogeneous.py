@@ -13,13 +13,14 @@ import pytest
 import torch
 
 from generators import named
-from marl_tsc import evaluate as ev
-from marl_tsc.dqn import DQNConfig, TrainConfig, select_actions, train
+from marl_tsc import evaluation as ev
+from marl_tsc.dqn import DQNConfig, select_actions
 from marl_tsc.env import TrafficSignalEnv
 from marl_tsc.scenario import resolve
 from marl_tsc.signal import program_phases, transition_state
 from marl_tsc.sim import SimConfig, Simulation
 from marl_tsc.topology import NetworkFileError, read_network
+from marl_tsc.training import TrainConfig, train
 
 SCENARIOS = Path(__file__).resolve().parent.parent.parent / "shared" / "scenarios"
 CITIES = {"cologne1": 1, "cologne3": 3, "ingolstadt7": 7}
@@ -138,7 +139,7 @@ def test_actuated_cycles_the_t_junctions_own_greens(mixed, make_env):
 
     controller = make_controller("actuated")
     network = read_network(mixed[0])
-    options = controller.env_options(network, (mixed[1],))
+    options = controller.env_options(resolve("mixed", "P1"), network, {"horizon": 300})
     env = make_env(net="mixed", demand="P1", horizon=300, **options)
     env.reset(seed=0)
     junction = network.junctions["J0_1"]
@@ -155,7 +156,8 @@ def test_fixed_runs_the_networks_own_program_off_the_paper_layout(mixed):
     from marl_tsc.controllers import make_controller
 
     network = read_network(mixed[0])
-    assert make_controller("fixed").env_options(network, (mixed[1],)) == {"sumo_program": "network"}
+    options = make_controller("fixed").env_options(resolve("mixed", "P1"), network, {})
+    assert options == {"sumo_program": "network"}
 
 
 def _tripinfo_total(path: Path) -> tuple[float, int]:

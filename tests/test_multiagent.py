@@ -8,10 +8,11 @@ from pettingzoo.test import parallel_api_test
 
 from marl_tsc import run as run_cli
 from marl_tsc.controllers import make_controller
-from marl_tsc.dqn import DQNConfig, TrainConfig, train
-from marl_tsc.evaluate import run_episode
+from marl_tsc.dqn import DQNConfig
+from marl_tsc.episode import run_episode
 from marl_tsc.scenario import resolve
 from marl_tsc.topology import read_network
+from marl_tsc.training import TrainConfig, train
 
 
 def test_parallel_api_test_on_grid2x2(make_env):
@@ -86,7 +87,7 @@ def test_every_baseline_runs_on_an_arterial(make_env):
     for name in ("green_wave", "max_pressure", "actuated"):
         scenario = resolve("arterial3", "P1")
         controller = make_controller(name)
-        extra = controller.env_options(read_network(scenario.net_file), scenario.route_files)
+        extra = controller.env_options(scenario, read_network(scenario.net_file), {"horizon": 200})
         env = make_env(net="arterial3", demand="P1", horizon=200, **extra)
         assert run_episode(env, controller, seed=3)["throughput"] > 0
 
@@ -111,7 +112,7 @@ def test_run_command_on_grid2x2_ends_with_a_table_and_files(tmp_path, capsys):
     )
     assert code == 0
     out = capsys.readouterr().out
-    for name in ("shared_dqn", "max_pressure", "green_wave", "delay_based"):
+    for name in ("dqn", "max_pressure", "green_wave", "delay_based"):
         assert f"| {name} |" in out
     for name in ("model.pt", "training.csv", "training.png", "eval/summary.csv", "eval/box_avg_queue.png"):
         assert (tmp_path / name).stat().st_size > 0, name

@@ -5,8 +5,9 @@ from __future__ import annotations
 import pytest
 import torch
 
-from marl_tsc.dqn import DQNConfig, TrainConfig, train
+from marl_tsc.dqn import DQNConfig
 from marl_tsc.rollouts import ProcessEnv
+from marl_tsc.training import TrainConfig, train
 
 
 def _train(**extra) -> tuple[list[dict], dict]:

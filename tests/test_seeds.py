@@ -7,8 +7,8 @@ from dataclasses import replace
 import pytest
 
 from marl_tsc import seeds
-from marl_tsc.dqn import TrainConfig, train
 from marl_tsc.presets import available, load_preset
+from marl_tsc.training import TrainConfig, train
 
 
 def test_validation_evaluation_and_training_seeds_never_overlap():

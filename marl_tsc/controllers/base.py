@@ -1,8 +1,10 @@
 """The one controller interface shared by every policy, baseline or learned.
 
-The evaluation loop (:func:`marl_tsc.evaluate.run_episode`) does, for every controller::
+The evaluation (:func:`marl_tsc.evaluation.plan`) and the episode loop
+(:func:`marl_tsc.episode.run_episode`) do, for every controller::
 
-    env = TrafficSignalEnv(..., **controller.env_options(network))
+    options |= controller.env_options(scenario, network, options)
+    env = TrafficSignalEnv(..., **options)
     controller.check(env)
     observations, infos = env.reset(seed=seed)
     controller.reset(env, seed)
@@ -20,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from marl_tsc.scenario import Scenario
 from marl_tsc.topology import Network
 
 
@@ -36,9 +39,11 @@ class Controller:
 
     name = "controller"
 
-    def env_options(self, network: Network, route_files: tuple) -> dict[str, Any]:
-        """Env options this controller needs (e.g. a SUMO program to load). Default: none."""
-        del network, route_files
+    def env_options(self, scenario: Scenario, network: Network, options: dict[str, Any]) -> dict[str, Any]:
+        """Env options this controller needs on top of ``options`` (the env options it will run
+        under, as given), e.g. a SUMO program to load, timed for the scenario's routes and the
+        env's yellow and horizon. Default: none."""
+        del scenario, network, options
         return {}
 
     def check(self, env: Any) -> None:

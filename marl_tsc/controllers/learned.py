@@ -1,5 +1,10 @@
 """The learned controller: a trained Q-network acting greedily (masked argmax), all agents in one
-forward pass. Usable as a plain policy in any loop: ``DQNController(checkpoint).act(obs, infos)``."""
+forward pass. Usable as a plain policy in any loop: ``DQNController(checkpoint).act(obs, infos)``.
+
+A checkpoint knows the env it was trained in (:data:`marl_tsc.learner.MODEL_OPTIONS`):
+:meth:`DQNController.env_options` asks for exactly those options, so the model is evaluated at
+its own decision interval and on its own observation, and refuses options that contradict them.
+"""
 
 from __future__ import annotations
 
@@ -10,10 +15,14 @@ import numpy as np
 import torch
 
 from marl_tsc.controllers.base import Controller, ControllerError
+from marl_tsc.dqn import QNetwork, select_actions
+from marl_tsc.learner import load_checkpoint, trained_env_options
+from marl_tsc.scenario import Scenario
+from marl_tsc.topology import Network
 
 
 class DQNController(Controller):
-    """Greedy policy of a checkpoint written by :func:`marl_tsc.dqn.train`.
+    """Greedy policy of a checkpoint written by :func:`marl_tsc.training.train`.
 
     Args:
         checkpoint: path of the ``.pt`` checkpoint.
@@ -23,8 +32,6 @@ class DQNController(Controller):
     name = "dqn"
 
     def __init__(self, checkpoint: str | Path | None = None, epsilon: float = 0.0) -> None:
-        from marl_tsc.dqn import QNetwork, load_checkpoint
-
         if checkpoint is None:
             raise ControllerError(
                 "controller 'dqn' needs a checkpoint (e.g. --set dqn.checkpoint='\"m.pt\"')"
@@ -39,6 +46,7 @@ class DQNController(Controller):
         self.q.load_state_dict(state["q"])
         self.q.eval()
         self.epsilon = epsilon
+        self.trained_options = trained_env_options(state)
 
     @classmethod
     def from_network(cls, q: torch.nn.Module, obs_scale: float = 1.0, epsilon: float = 0.0) -> DQNController:
@@ -51,7 +59,25 @@ class DQNController(Controller):
         controller.obs_dim = getattr(q, "obs_dim", linears[0].in_features)
         controller.n_actions = getattr(q, "n_actions", linears[-1].out_features)
         controller.q, controller.epsilon = q, epsilon
+        controller.trained_options = {}
         return controller
+
+    def env_options(self, scenario: Scenario, network: Network, options: dict[str, Any]) -> dict[str, Any]:
+        """The options the model was trained with; ControllerError when ``options`` gives
+        another value for one of them."""
+        del scenario, network
+        clash = {
+            k: (options[k], v) for k, v in self.trained_options.items() if k in options and options[k] != v
+        }
+        if clash:
+            said = ", ".join(
+                f"{k}={given!r} (trained with {k}={trained!r})" for k, (given, trained) in clash.items()
+            )
+            raise ControllerError(
+                f"checkpoint {self.checkpoint} cannot run with {said}: drop those options (the model "
+                "brings its own) or evaluate a model trained with them"
+            )
+        return dict(self.trained_options)
 
     def check(self, env: Any) -> None:
         agent = env.possible_agents[0]
@@ -64,8 +90,6 @@ class DQNController(Controller):
             )
 
     def act(self, observations: dict[str, np.ndarray], infos: dict[str, dict]) -> dict[str, int]:
-        from marl_tsc.dqn import select_actions
-
         agents = list(observations)
         obs = np.stack([observations[a] for a in agents]).astype(np.float32)
         mask = np.stack([infos[a]["action_mask"] for a in agents])

@@ -37,7 +37,9 @@ from pathlib import Path
 from typing import Any
 
 from marl_tsc.controllers.base import ControllerError, HoldController
+from marl_tsc.env import DEFAULT_HORIZON, EnvOptions, episode_length
 from marl_tsc.routes import link_rates
+from marl_tsc.scenario import Scenario
 from marl_tsc.signal import (
     NETWORK_PROGRAM,
     Phase,
@@ -158,35 +160,45 @@ def webster_splits(
     return cycle, [float(g) for g in whole]
 
 
+def env_yellow(yellow: int | None, options: dict[str, Any]) -> int:
+    """A program's yellow seconds: its own ``yellow`` when set, else the env's (default 3)."""
+    return int(yellow if yellow is not None else EnvOptions(**options).yellow)
+
+
 class FixedTime(HoldController):
     """Fixed-time control: greens pre-calculated in proportion to the arrival rates (paper IV-D).
 
     Args:
-        yellow: yellow seconds after each green (paper: 3).
+        yellow: yellow seconds after each green; None (default): the env's ``yellow`` (paper: 3).
         min_green: shortest green, seconds.
         cycle_bounds: (shortest, longest) cycle in seconds.
         horizon: seconds of demand the rates are averaged over (P4's rates change in time; a
-            fixed-time plan sees only their episode mean).
+            fixed-time plan sees only their episode mean); None (default): the env's episode.
     """
 
     name = "fixed"
 
     def __init__(
         self,
-        yellow: int = 3,
+        yellow: int | None = None,
         min_green: float = 5.0,
         cycle_bounds: tuple[float, float] = (30.0, 120.0),
-        horizon: float = 1800.0,
+        horizon: float | None = None,
     ) -> None:
         self.yellow = yellow
         self.min_green = min_green
         self.cycle_bounds = cycle_bounds
         self.horizon = horizon
 
-    def plan(self, network: Network, route_files: tuple) -> dict[str, dict[str, Any]]:
+    def plan(
+        self, network: Network, route_files: tuple, yellow: int = 3, horizon: float = DEFAULT_HORIZON
+    ) -> dict[str, dict[str, Any]]:
         """Per junction: ``flow_ratios`` and ``greens`` (s) per :data:`RING` phase, ``cycle`` (s),
-        and (for coordinated plans) the program ``offset`` (s)."""
-        rates = link_rates(network, tuple(route_files), self.horizon)
+        and (for coordinated plans) the program ``offset`` (s), for an env with ``yellow`` s of
+        yellow and episodes of ``horizon`` s (the controller's own values when it has them)."""
+        yellow = self.yellow if self.yellow is not None else yellow
+        horizon = self.horizon if self.horizon is not None else horizon
+        rates = link_rates(network, tuple(route_files), horizon)
         plans = {}
         for tls, junction in network.junctions.items():
             ratios = []
@@ -196,17 +208,18 @@ class FixedTime(HoldController):
                     lane = junction.links[index].from_lane
                     lane_flow[lane] = lane_flow.get(lane, 0.0) + rates[(tls, index)]
                 ratios.append(max(lane_flow.values(), default=0.0) / SATURATION_FLOW)
-            cycle, greens = webster_splits(ratios, self.yellow, self.min_green, self.cycle_bounds)
-            plans[tls] = {"flow_ratios": ratios, "greens": greens, "cycle": cycle}
+            cycle, greens = webster_splits(ratios, yellow, self.min_green, self.cycle_bounds)
+            plans[tls] = {"flow_ratios": ratios, "greens": greens, "cycle": cycle, "yellow": yellow}
         return plans
 
-    def env_options(self, network: Network, route_files: tuple) -> dict[str, Any]:
+    def env_options(self, scenario: Scenario, network: Network, options: dict[str, Any]) -> dict[str, Any]:
         if not all(is_paper_layout(j) for j in network.junctions.values()):
             return {"sumo_program": NETWORK_PROGRAM}
-        plans = self.plan(network, route_files)
+        yellow = env_yellow(self.yellow, options)
+        plans = self.plan(network, scenario.route_files, yellow, episode_length(scenario, options))
         greens = {tls: [(g, g, g) for g in plan["greens"]] for tls, plan in plans.items()}
         offsets = {tls: plan.get("offset", 0.0) for tls, plan in plans.items()}
-        path = write_program(network, "static", greens, self.yellow, {}, offsets)
+        path = write_program(network, "static", greens, yellow, {}, offsets)
         return {"sumo_program": PROGRAM_ID, "additional_files": (str(path),)}
 
 
@@ -224,28 +237,31 @@ class GreenWave(FixedTime):
 
     name = "green_wave"
 
-    def env_options(self, network: Network, route_files: tuple) -> dict[str, Any]:
+    def env_options(self, scenario: Scenario, network: Network, options: dict[str, Any]) -> dict[str, Any]:
         odd = [tls for tls, j in network.junctions.items() if not is_paper_layout(j)]
         if odd:
             raise ControllerError(
                 f"green_wave needs the paper's junction layout everywhere; {odd} lack it (use fixed)"
             )
-        return super().env_options(network, route_files)
+        return super().env_options(scenario, network, options)
 
-    def plan(self, network: Network, route_files: tuple) -> dict[str, dict[str, Any]]:
-        plans = super().plan(network, route_files)
+    def plan(
+        self, network: Network, route_files: tuple, yellow: int = 3, horizon: float = DEFAULT_HORIZON
+    ) -> dict[str, dict[str, Any]]:
+        plans = super().plan(network, route_files, yellow, horizon)
         cycle = max(plan["cycle"] for plan in plans.values())
         for plan in plans.values():
             _, plan["greens"] = webster_splits(
-                plan["flow_ratios"], self.yellow, self.min_green, (cycle, cycle)
+                plan["flow_ratios"], plan["yellow"], self.min_green, (cycle, cycle)
             )
             plan["cycle"] = cycle
         start = RING.index("EW_through")
         for tls, plan in plans.items():
+            yellow = plan["yellow"]
             x, y, speed = _position_and_speed(network, tls)
             row = [t for t in plans if abs(_position_and_speed(network, t)[1] - y) < 1.0]
             west = min(row, key=lambda t: _position_and_speed(network, t)[0])
-            begin = {t: sum(plans[t]["greens"][:start]) + start * self.yellow for t in (tls, west)}
+            begin = {t: sum(plans[t]["greens"][:start]) + start * yellow for t in (tls, west)}
             travel = (x - _position_and_speed(network, west)[0]) / speed
             plan["offset"] = float(round(begin[west] - begin[tls] + travel) % cycle)
         return plans
@@ -262,7 +278,7 @@ def _position_and_speed(network: Network, tls: str) -> tuple[float, float, float
 class _Adaptive(HoldController):
     kind = ""
 
-    def __init__(self, yellow: int = 3, min_green: float = 5.0, max_green: float = 60.0) -> None:
+    def __init__(self, yellow: int | None = None, min_green: float = 5.0, max_green: float = 60.0) -> None:
         if not 0 < min_green <= max_green:
             raise ControllerError(
                 f"{self.name}: need 0 < min_green <= max_green, got {min_green}, {max_green}"
@@ -274,11 +290,11 @@ class _Adaptive(HoldController):
     def params(self) -> dict[str, str]:
         raise NotImplementedError
 
-    def env_options(self, network: Network, route_files: tuple) -> dict[str, Any]:
-        del route_files
+    def env_options(self, scenario: Scenario, network: Network, options: dict[str, Any]) -> dict[str, Any]:
+        del scenario
         timing = (self.min_green, self.min_green, self.max_green)
         greens = {tls: [timing] * len(cycle_phases(network.junctions[tls])) for tls in programmable(network)}
-        path = write_program(network, self.kind, greens, self.yellow, self.params())
+        path = write_program(network, self.kind, greens, env_yellow(self.yellow, options), self.params())
         return {"sumo_program": PROGRAM_ID, "additional_files": (str(path),)}
 
 
@@ -290,7 +306,7 @@ class Actuated(_Adaptive):
             seconds (paper: 5 s).
         detector_gap: loop distance from the stop line, in seconds of travel at the speed limit.
         passing_time: seconds a vehicle needs from the loop to the stop line (SUMO's default).
-        yellow, min_green, max_green: seconds.
+        yellow, min_green, max_green: seconds (yellow None: the env's).
     """
 
     name = "actuated"
@@ -301,7 +317,7 @@ class Actuated(_Adaptive):
         max_gap: float = 5.0,
         detector_gap: float = 2.0,
         passing_time: float = 1.9,
-        yellow: int = 3,
+        yellow: int | None = None,
         min_green: float = 5.0,
         max_green: float = 60.0,
     ) -> None:
@@ -323,7 +339,7 @@ class DelayBased(_Adaptive):
         min_time_loss: a green is extended while an approaching vehicle has accumulated more
             than this many seconds of time loss (paper: 1 s). SUMO reads the key ``minTimeloss``.
         detector_range: metres upstream of the stop line that are watched.
-        yellow, min_green, max_green: seconds.
+        yellow, min_green, max_green: seconds (yellow None: the env's).
     """
 
     name = "delay_based"
@@ -333,7 +349,7 @@ class DelayBased(_Adaptive):
         self,
         min_time_loss: float = 1.0,
         detector_range: float = 100.0,
-        yellow: int = 3,
+        yellow: int | None = None,
         min_green: float = 5.0,
         max_green: float = 60.0,
     ) -> None:

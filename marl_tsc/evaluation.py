@@ -1,0 +1,373 @@
+"""Evaluate controllers with common random numbers: one loop for every controller.
+
+:func:`evaluate` runs every (controller, demand) for ``runs`` episodes; run r of every controller
+uses SUMO seed ``seed + r``, so all controllers see identical arrivals. Episodes run in parallel
+processes (one libsumo simulation each) through :func:`marl_tsc.episode.run_episode`. Output in
+``out`` (the CLI is :mod:`marl_tsc.evaluate`):
+
+- ``episodes.csv``: one row per episode, appended as episodes finish; an interrupted evaluation
+  keeps its finished rows and a re-run with the same ``out`` skips them. A learned controller's
+  rows carry the hash of its checkpoint (column ``model``), so a retrained model is evaluated
+  anew and never scored with an older model's rows;
+- ``summary.csv``: per (controller, demand, metric): n, mean, std, median, quartiles, 95% CI;
+- ``paired.csv``: per controller, the paired difference to ``reference`` on the same seeds;
+- ``box_{metric}.png``: box plots in the manner of the paper's Fig. 5;
+- ``report.md``: the tables in Markdown.
+
+:func:`validate` scores a learner's greedy policy on validation seeds for model selection.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from marl_tsc import scenario as scenarios
+from marl_tsc.controllers import CONTROLLERS, Controller, ControllerError, DQNController, make_controller
+from marl_tsc.env import TrafficSignalEnv
+from marl_tsc.episode import run_episode
+from marl_tsc.executor import Outcome, make_executor
+from marl_tsc.files import write_csv, write_json, write_text
+from marl_tsc.learner import Learner, load_checkpoint, trained_env_options
+from marl_tsc.plots import box_plots
+from marl_tsc.seeds import EVALUATION_BASE, validation_seed
+from marl_tsc.stats import paired, summarize
+from marl_tsc.tables import markdown_table, summary_table
+
+METRICS = (
+    "avg_queue",
+    "avg_wait",
+    "time_loss",
+    "delay",
+    "throughput",
+    "final_queue",
+    "teleports",
+    "collisions",
+)
+PLOT_METRICS = ("avg_queue", "avg_wait", "time_loss", "delay")
+KEY = ("controller", "demand", "run", "seed", "model")
+COLUMNS = (*KEY, *METRICS, "wall_s")
+EVALUATION_SEED = EVALUATION_BASE  # run r uses EVALUATION_SEED + r (marl_tsc.seeds)
+
+
+@dataclass(frozen=True)
+class EpisodeTask:
+    """One episode to run in a worker: everything is plain data, so it pickles.
+
+    ``demand`` is the demand's label; ``pattern`` and ``route_files`` are what the env is given
+    (:class:`marl_tsc.scenario.Demand`). ``model``: the checkpoint hash of a learned controller
+    ("" for the others)."""
+
+    controller: str
+    demand: str
+    run: int
+    seed: int
+    net: str
+    pattern: str | None
+    route_files: tuple[str, ...]
+    env_options: dict = field(default_factory=dict, hash=False)
+    controller_options: dict = field(default_factory=dict, hash=False)
+    model: str = ""
+
+
+_controllers: dict[str, Controller] = {}  # per worker process: built once, reset every episode
+
+
+def episode_task(task: EpisodeTask) -> dict[str, Any]:
+    """Worker entry point: build the controller and env, run one episode, return its row.
+
+    Controllers are cached per process (a learned one loads its checkpoint once); every episode
+    starts with ``controller.reset(env, seed)``, so nothing carries over between episodes."""
+    start = time.perf_counter()
+    key = json.dumps([task.controller, task.controller_options], sort_keys=True, default=str)
+    if key not in _controllers:
+        _controllers[key] = make_controller(task.controller, **task.controller_options)
+    controller = _controllers[key]
+    route_files = list(task.route_files) or None
+    env = TrafficSignalEnv(net=task.net, demand=task.pattern, route_files=route_files, **task.env_options)
+    try:
+        metrics = run_episode(env, controller, task.seed)
+    finally:
+        env.close()
+    row = {k: getattr(task, k) for k in KEY}
+    return {**row, **{m: metrics[m] for m in METRICS}, "wall_s": time.perf_counter() - start}
+
+
+def model_hash(options: dict[str, Any]) -> str:
+    """The identity of the model a controller's options name: SHA-256 (16 hex digits) of its
+    Q-network weights, network settings and trained env options; "" for no checkpoint. Two
+    checkpoints of one model hash alike wherever they were written."""
+    checkpoint = options.get("checkpoint")
+    if not checkpoint:
+        return ""
+    state = load_checkpoint(Path(checkpoint))
+    hasher = hashlib.sha256()
+    for key in sorted(state["q"]):
+        hasher.update(key.encode())
+        hasher.update(state["q"][key].numpy().tobytes())
+    config = {k: state["config"].get(k) for k in ("hidden", "dueling", "obs_scale")}
+    hasher.update(
+        json.dumps([config, state["shape"], trained_env_options(state)], sort_keys=True, default=str).encode()
+    )
+    return hasher.hexdigest()[:16]
+
+
+def plan(
+    net: str,
+    demands: Sequence[str] | None,
+    controllers: Sequence[str],
+    runs: int,
+    seed: int = EVALUATION_SEED,
+    env_options: dict | None = None,
+    controller_options: dict[str, dict] | None = None,
+) -> list[EpisodeTask]:
+    """Check every (controller, demand) before anything runs; return the episode tasks.
+
+    Each controller is handed the scenario, its network and the env options, and says which
+    options it needs on top (a SUMO program to load, or the options a model was trained with);
+    an option the caller gave that a model contradicts is a :class:`ControllerError`."""
+    if runs < 1:
+        raise ValueError(f"--runs must be >= 1, got {runs}")
+    env_options = dict(env_options or {})
+    controller_options = controller_options or {}
+    unknown = [
+        c for c in controllers if c not in CONTROLLERS and "controller" not in controller_options.get(c, {})
+    ]
+    if unknown:
+        raise ControllerError(f"unknown controller(s) {unknown}; expected some of {list(CONTROLLERS)}")
+    built = {name: make_controller(name, **controller_options.get(name, {})) for name in controllers}
+    models = {name: model_hash(controller_options.get(name, {})) for name in controllers}
+    tasks = []
+    for demand in scenarios.demands_of(net, demands):
+        env_args = demand.env_kwargs(net)
+        probe = TrafficSignalEnv(**env_args, **env_options)  # the scenario and its network, once
+        for name, controller in built.items():
+            options = {**env_options, **controller.env_options(probe.scenario, probe.network, env_options)}
+            controller.check(TrafficSignalEnv(**env_args, **options))
+            own = controller_options.get(name, {})
+            tasks += [
+                EpisodeTask(
+                    name,
+                    demand.label,
+                    run,
+                    seed + run,
+                    str(net),
+                    demand.pattern,
+                    demand.route_files,
+                    options,
+                    own,
+                    models[name],
+                )
+                for run in range(runs)
+            ]
+    return tasks
+
+
+def _read_rows(path: Path) -> list[dict]:
+    """Finished rows of an earlier run; a partly written last line is dropped."""
+    if not path.exists():
+        return []
+    with path.open(newline="", encoding="utf-8") as handle:
+        rows = list(csv.DictReader(handle))
+    columns = list(COLUMNS)
+    good = []
+    for row in rows:
+        try:
+            good.append(
+                {
+                    **{k: row[k] for k in ("controller", "demand", "model")},
+                    **{k: int(row[k]) for k in ("run", "seed")},
+                    **{k: float(row[k]) for k in (*METRICS, "wall_s")},
+                }
+            )
+        except (KeyError, TypeError, ValueError):
+            continue
+    if len(good) != len(rows) or (rows and list(rows[0]) != columns):
+        write_csv(path, good, columns)
+    return good
+
+
+@dataclass
+class Evaluation:
+    """What :func:`evaluate` produced."""
+
+    rows: list[dict]
+    summary: list[dict]
+    paired: list[dict]
+    failures: list[Outcome]
+    files: dict[str, Path]
+    wall_s: float
+    ran: int
+
+
+def evaluate(
+    net: str,
+    demands: Sequence[str],
+    controllers: Sequence[str],
+    runs: int,
+    out: Path,
+    *,
+    workers: int | None = None,
+    seed: int = EVALUATION_SEED,
+    reference: str | None = "delay_based",
+    env_options: dict | None = None,
+    controller_options: dict[str, dict] | None = None,
+    progress: bool = True,
+    backend: str = "local",
+    address: str | None = None,
+) -> Evaluation:
+    """Run (or resume) an evaluation into ``out``; see the module docstring for the files.
+
+    ``backend`` / ``address`` choose the executor (:func:`marl_tsc.executor.make_executor`);
+    the results do not depend on it: every episode's seed is fixed by its run number."""
+    started = time.perf_counter()
+    out = Path(out)
+    tasks = plan(net, demands, controllers, runs, seed, env_options, controller_options)
+    executor = make_executor(backend, workers, address) if tasks else None
+    config = {  # models are told apart by their rows' checkpoint hash, not by their paths
+        "net": str(net),
+        "seed": seed,
+        "env_options": env_options or {},
+        "controller_options": {
+            name: {k: v for k, v in options.items() if k != "checkpoint"}
+            for name, options in (controller_options or {}).items()
+        },
+    }
+    config_path = out / "config.json"
+    if config_path.exists():
+        previous = json.loads(config_path.read_text())
+        if previous != json.loads(json.dumps(config)):
+            raise ValueError(
+                f"{out} holds an evaluation with another configuration ({previous}); "
+                "use a new --out or delete the folder"
+            )
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(config_path, config)
+
+    episodes = out / "episodes.csv"
+    rows = _drop_other_models(episodes, _read_rows(episodes), {t.controller: t.model for t in tasks})
+    done = {tuple(str(r[k]) for k in KEY) for r in rows}
+    todo = [t for t in tasks if tuple(str(getattr(t, k)) for k in KEY) not in done]
+    failures: list[Outcome] = []
+    columns = list(COLUMNS)
+    new_file = not episodes.exists()
+    with episodes.open("a", newline="", encoding="utf-8") as handle:
+        writer = csv.DictWriter(handle, fieldnames=columns)
+        if new_file:
+            writer.writeheader()
+            handle.flush()
+        bar = _progress(len(todo), progress)
+        for outcome in executor.run(episode_task, todo) if todo else ():
+            if outcome.error is None:
+                writer.writerow(outcome.result)
+                handle.flush()
+                rows.append(outcome.result)
+            else:
+                failures.append(outcome)
+                print(f"failed: {asdict(outcome.task)}: {outcome.error}", file=sys.stderr)
+            bar.update(1)
+        bar.close()
+
+    wanted = {tuple(str(getattr(t, k)) for k in KEY) for t in tasks}
+    rows = [r for r in rows if tuple(str(r[k]) for k in KEY) in wanted]
+    summary = summarize(rows, METRICS, by=("controller", "demand"))
+    comparison = paired(rows, METRICS, reference) if reference in controllers else []
+    files = {
+        "episodes": episodes,
+        "summary": write_csv(out / "summary.csv", summary),
+        "paired": write_csv(out / "paired.csv", comparison) if comparison else None,
+    }
+    demand_labels = list(dict.fromkeys(r["demand"] for r in rows))
+    if rows:
+        for metric in PLOT_METRICS:
+            files[f"box_{metric}"] = box_plots(
+                rows, metric, list(controllers), demand_labels, out / f"box_{metric}.png"
+            )
+    wall = time.perf_counter() - started
+    files["report"] = write_text(
+        out / "report.md", report(summary, comparison, controllers, demand_labels, len(todo), wall, failures)
+    )
+    return Evaluation(
+        rows, summary, comparison, failures, {k: v for k, v in files.items() if v}, wall, len(todo)
+    )
+
+
+def _drop_other_models(path: Path, rows: list[dict], models: dict[str, str]) -> list[dict]:
+    """Rows of ``path`` without those of a controller evaluated now with another model (a
+    retrained checkpoint): they are removed from the file too, never scored."""
+    kept = [r for r in rows if r["controller"] not in models or r["model"] == models[r["controller"]]]
+    if len(kept) != len(rows):
+        write_csv(path, kept, COLUMNS)
+    return kept
+
+
+def validate(learner: Learner, env_kwargs: dict[str, Any], runs: int) -> float:
+    """Mean ``avg_queue`` (veh/lane) of the learner's greedy policy over validation runs
+    0 .. runs-1 (:func:`marl_tsc.seeds.validation_seed`, disjoint from evaluation seeds).
+
+    The episode loop of every controller, in this process (the training env's episode is over
+    when this is called); the controller has its own generator, so the training's random draws
+    are unchanged. The :data:`marl_tsc.training.Validate` function of model selection."""
+    controller = DQNController.from_network(learner.q, learner.config.obs_scale)
+    env = TrafficSignalEnv(**env_kwargs)
+    try:
+        scores = [run_episode(env, controller, validation_seed(r))["avg_queue"] for r in range(runs)]
+    finally:
+        env.close()
+    return float(np.mean(scores))
+
+
+def _progress(total: int, enabled: bool) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc="episodes", unit="ep", disable=not enabled or total == 0, file=sys.stderr)
+
+
+def report(
+    summary: list[dict],
+    comparison: list[dict],
+    controllers: Sequence[str],
+    demands: Sequence[str],
+    ran: int,
+    wall_s: float,
+    failures: list[Outcome],
+) -> str:
+    """The Markdown report of an evaluation."""
+    parts = ["# Evaluation", "", f"Episodes run now: {ran}; wall time {wall_s:.1f} s.", ""]
+    for metric in PLOT_METRICS:
+        parts += [f"## {metric}: mean [95% CI]", "", summary_table(summary, controllers, demands, metric), ""]
+        parts += [f"![{metric}](box_{metric}.png)", ""]
+    if comparison:
+        parts += [
+            f"## Paired against {comparison[0]['reference']} (same seeds)",
+            "",
+            "Improvement = 100 x (reference - controller) / reference; positive is better.",
+            "",
+            markdown_table(
+                ["controller", "demand", "metric", "mean diff [95% CI]", "improvement %"],
+                [
+                    [
+                        p["controller"],
+                        p["demand"],
+                        p["metric"],
+                        f"{p['mean_diff']:.2f} [{p['ci95_low']:.2f}, {p['ci95_high']:.2f}]",
+                        f"{p['improvement_pct']:.1f}",
+                    ]
+                    for p in comparison
+                    if p["metric"] in PLOT_METRICS
+                ],
+            ),
+            "",
+        ]
+    if failures:
+        parts += ["## Failed episodes", ""] + [f"- {asdict(f.task)}: {f.error}" for f in failures] + [""]
+    return "\n".join(parts)

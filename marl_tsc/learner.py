@@ -1,0 +1,182 @@
+"""The learner: everything a DQN training owns, and the checkpoint format that saves it.
+
+A :class:`Learner` holds the online and target Q-networks, the optimiser, the replay buffer,
+the counters (decisions, updates, simulated seconds, episodes, best validation) and the random
+generators. One learner drives every junction of a network (shared weights); "agent" means a
+junction everywhere in marl_tsc, never the learner.
+
+Checkpoint format (a ``torch.save`` dict, written atomically with fsync by
+:func:`save_checkpoint`):
+
+| key          | what                                                                    |
+|--------------|-------------------------------------------------------------------------|
+| ``q``, ``target``, ``optimizer`` | state dicts of the networks and the optimiser       |
+| ``buffer``   | the replay buffer's arrays and position                                 |
+| ``rng``, ``python_rng``, ``torch_rng`` | generator states (a resumed run continues bit for bit) |
+| ``counters`` | :data:`COUNTERS`                                                        |
+| ``log``      | one row per finished training episode                                   |
+| ``config``   | the :class:`~marl_tsc.dqn.DQNConfig` as a dict                          |
+| ``shape``    | ``obs_dim``, ``n_actions``, ``n_agents``                                |
+| ``extra``    | ``train``: the training run (scenario, seed, env options as given);      |
+|              | ``env``: the values of :data:`MODEL_OPTIONS` the model was trained with  |
+
+A model acts on the observations, actions and decision interval it was trained with, so whoever
+loads one builds the env from ``extra["env"]`` (:func:`trained_env_options`).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import random
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from marl_tsc.dqn import DQNConfig, QNetwork, ReplayBuffer, epsilon, make_optimizer, select_actions
+from marl_tsc.files import atomic_write
+
+MODEL_OPTIONS = ("observation", "reward", "delta", "yellow", "phases")
+"""Env options a trained model depends on: what it sees, what it was rewarded for, how long its
+decisions last and which phases its actions mean (the padding is in the checkpoint's shape)."""
+
+COUNTERS = (
+    "decisions",
+    "updates",
+    "sim_seconds",
+    "last_target_update",
+    "episode",
+    "best_validation",
+    "best_episode",
+)
+
+
+class Learner:
+    """The learner's state: online and target networks, optimiser, replay, counters, RNG.
+
+    Args:
+        obs_dim: length of one junction's observation.
+        n_actions: actions per junction (the largest junction's; masks pad the rest).
+        n_agents: junctions driven by the shared network (the replay's second axis).
+        config: hyper-parameters.
+        seed: seeds torch (initial weights) and the learner's numpy generator (exploration,
+            minibatch sampling).
+    """
+
+    def __init__(self, obs_dim: int, n_actions: int, n_agents: int, config: DQNConfig, seed: int) -> None:
+        self.config = config
+        self.obs_dim, self.n_actions, self.n_agents = obs_dim, n_actions, n_agents
+        torch.manual_seed(seed)
+        self.q = QNetwork(obs_dim, n_actions, config.hidden, config.dueling)
+        self.target = copy.deepcopy(self.q)
+        self.optimizer = make_optimizer(self.q, config)
+        self.buffer = ReplayBuffer(config.buffer_size, n_agents, obs_dim, n_actions)
+        self.rng = np.random.default_rng(seed)
+        self.decisions = 0
+        self.updates = 0
+        self.sim_seconds = 0.0
+        self.last_target_update = 0.0
+        self.episode = 0
+        self.best_validation = math.inf  # lowest mean validation queue so far (veh/lane)
+        self.best_episode = 0  # episodes trained when that model was saved
+        self.log: list[dict] = []
+
+    @property
+    def shape(self) -> dict[str, int]:
+        return {"obs_dim": self.obs_dim, "n_actions": self.n_actions, "n_agents": self.n_agents}
+
+    def act(self, obs: np.ndarray, mask: np.ndarray, explore: bool = True) -> np.ndarray:
+        """Epsilon-greedy actions (n,) for observations (n, obs_dim) and masks (n, n_actions)."""
+        eps = epsilon(self.decisions, self.config) if explore else 0.0
+        return select_actions(self.q, obs, mask, eps, self.rng, self.config.obs_scale)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "q": self.q.state_dict(),
+            "target": self.target.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "buffer": self.buffer.state_dict(),
+            "rng": self.rng.bit_generator.state,
+            "python_rng": random.getstate(),
+            "torch_rng": torch.get_rng_state(),
+            "counters": {k: getattr(self, k) for k in COUNTERS},
+            "log": copy.deepcopy(self.log),
+            "config": asdict(self.config),
+            "shape": self.shape,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.q.load_state_dict(state["q"])
+        self.target.load_state_dict(state["target"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.buffer.load_state_dict(state["buffer"])
+        self.rng.bit_generator.state = state["rng"]
+        random.setstate(state["python_rng"])
+        torch.set_rng_state(state["torch_rng"])
+        for key, value in state["counters"].items():
+            setattr(self, key, value)
+        self.log = list(state["log"])
+
+
+def save_checkpoint(learner: Learner, path: Path, extra: dict | None = None) -> Path:
+    """Write the learner's whole state to ``path`` (temp file, fsync, rename)."""
+    return atomic_write(
+        Path(path), lambda tmp: torch.save({**learner.state_dict(), "extra": extra or {}}, tmp)
+    )
+
+
+def load_checkpoint(path: Path) -> dict[str, Any]:
+    """Read a checkpoint written by :func:`save_checkpoint`; clear error if it is not one."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint not found: {path}")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as err:
+        raise ValueError(f"{path} is not a marl_tsc checkpoint: {err}") from err
+    if not isinstance(state, dict) or "q" not in state or "shape" not in state:
+        raise ValueError(f"{path} is not a marl_tsc checkpoint (no Q-network weights)")
+    return state
+
+
+def learner_from_checkpoint(path: Path) -> Learner:
+    """A :class:`Learner` with everything restored from ``path``."""
+    state = load_checkpoint(path)
+    shape = state["shape"]
+    learner = Learner(
+        shape["obs_dim"], shape["n_actions"], shape["n_agents"], DQNConfig(**state["config"]), 0
+    )
+    learner.load_state_dict(state)
+    return learner
+
+
+def trained_run(state: dict[str, Any]) -> dict[str, Any]:
+    """The training run a checkpoint records (net, demand, route_files, seed, env_options, ...);
+    empty for a checkpoint written without one."""
+    return dict(state.get("extra", {}).get("train", {}))
+
+
+def trained_env_options(state: dict[str, Any]) -> dict[str, Any]:
+    """The :data:`MODEL_OPTIONS` a checkpoint's model was trained with. A checkpoint written
+    before they were recorded gives those of its training run's options that it names."""
+    recorded = state.get("extra", {}).get("env")
+    if recorded is not None:
+        return dict(recorded)
+    given = trained_run(state).get("env_options", {})
+    return {k: v for k, v in given.items() if k in MODEL_OPTIONS}
+
+
+def best_checkpoint(checkpoint: Path) -> Path:
+    """Where training with validation keeps its best model: ``model.pt`` -> ``model.best.pt``."""
+    checkpoint = Path(checkpoint)
+    return checkpoint.with_name(f"{checkpoint.stem}.best{checkpoint.suffix}")
+
+
+def model_to_use(checkpoint: Path) -> Path:
+    """The model to evaluate: the validation-selected one when training validated, else the
+    last one."""
+    best = best_checkpoint(checkpoint)
+    return best if best.exists() else Path(checkpoint)

@@ -1,0 +1,215 @@
+"""The one train-then-evaluate pipeline of every study (``replicate``, ``run``, ``sweep``).
+
+    models = [ModelJob("dqn_P1_s0", training_config(preset, "single", "P1", seed=0, ...))]
+    plans = [EvaluationPlan("single", ("P1", "P4"), ("dqn_P1_s0", "max_pressure"), runs=100, out=...)]
+    study = run_study(models, plans, env_options=preset.env)
+
+1. :func:`train_models` trains every model in worker processes (local pool or Ray); each resumes
+   from its checkpoint, validates on validation seeds when its preset says so, and writes its
+   training log. A finished model trains no further.
+2. Every :class:`EvaluationPlan` runs its controllers, baselines and trained models by label,
+   on common random numbers (:func:`marl_tsc.evaluation.evaluate`). A trained model is scored
+   with its validation-selected checkpoint; evaluation rows carry the checkpoint's hash, so a
+   retrained model is evaluated anew and never with an older model's rows.
+
+Tables, plots and the report are the caller's (:mod:`marl_tsc.paper_report` for the paper).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from marl_tsc.evaluation import EVALUATION_SEED, Evaluation, evaluate, validate
+from marl_tsc.executor import make_executor
+from marl_tsc.files import write_csv
+from marl_tsc.learner import load_checkpoint, model_to_use
+from marl_tsc.presets import Preset
+from marl_tsc.training import TrainConfig, train
+
+LEARNED = "dqn"  # the controller of every trained model
+
+
+def training_config(
+    preset: Preset,
+    net: str,
+    demand: str | None,
+    seed: int,
+    checkpoint: Path,
+    *,
+    episodes: int | None = None,
+    route_files: Sequence[str] = (),
+    env_options: dict[str, Any] | None = None,
+    **settings: Any,
+) -> TrainConfig:
+    """The :class:`~marl_tsc.training.TrainConfig` of one model trained with ``preset``:
+    its env options (``env_options`` override them), hyper-parameters, episodes (``episodes``
+    overrides them) and model selection; ``settings`` are further TrainConfig fields
+    (tensorboard, progress, actors, ...)."""
+    return TrainConfig(
+        net=net,
+        demand=demand,
+        route_files=tuple(str(r) for r in route_files),
+        episodes=preset.episodes if episodes is None else episodes,
+        seed=seed,
+        env_options={**preset.env, **(env_options or {})},
+        dqn=replace(preset.dqn),
+        checkpoint=Path(checkpoint),
+        validate_every=preset.validate_every,
+        validation_runs=preset.validation_runs,
+        **settings,
+    )
+
+
+@dataclass(frozen=True)
+class ModelJob:
+    """One model to train: its label (the controller name its rows carry), its training, and
+    where its training log goes (CSV, one row per episode; default ``<checkpoint>.csv``)."""
+
+    label: str
+    config: TrainConfig
+    log: Path | None = None
+
+
+@dataclass
+class TrainedModel:
+    """A trained model: ``model`` is the checkpoint to evaluate (validation-selected when the
+    training validated), ``log`` its training log (one row per episode), ``trained_now`` the
+    episodes trained in this call."""
+
+    label: str
+    model: Path
+    log: list[dict]
+    trained_now: int
+    wall_s: float
+
+
+def train_task(job: ModelJob) -> TrainedModel:
+    """Worker: train (or resume) one model, with validation when its config asks for it;
+    writes its training log."""
+    start = time.perf_counter()
+    checkpoint = Path(job.config.checkpoint)
+    before = load_checkpoint(checkpoint)["counters"]["episode"] if checkpoint.exists() else 0
+    learner = train(job.config, validate if job.config.validate_every else None)
+    write_csv(job.log or checkpoint.with_suffix(".csv"), learner.log)
+    return TrainedModel(
+        job.label,
+        model_to_use(checkpoint),
+        learner.log,
+        learner.episode - before,
+        time.perf_counter() - start,
+    )
+
+
+@dataclass(frozen=True)
+class EvaluationPlan:
+    """One evaluation of a study: ``controllers`` (in table order) evaluated on ``net`` /
+    ``demands`` for ``runs`` runs into ``out``, paired against ``reference``. A controller is a
+    baseline name, or a trained model: ``models`` maps such a controller name to the label of
+    its :class:`ModelJob` (default: the name is the label)."""
+
+    net: str
+    demands: tuple[str, ...] | None
+    controllers: tuple[str, ...]
+    runs: int
+    out: Path
+    reference: str | None = None
+    seed: int = EVALUATION_SEED
+    models: dict[str, str] = field(default_factory=dict, hash=False)
+
+
+@dataclass
+class Study:
+    """What :func:`run_study` produced: the trained models by label, one evaluation per plan
+    (in order), the failures (label or task, error) and wall times (s)."""
+
+    trained: dict[str, TrainedModel]
+    evaluations: list[Evaluation]
+    failures: list[dict] = field(default_factory=list)
+    wall_s: dict[str, float] = field(default_factory=dict)
+
+
+def train_models(
+    jobs: Sequence[ModelJob],
+    *,
+    workers: int | None = None,
+    backend: str = "local",
+    address: str | None = None,
+) -> tuple[dict[str, TrainedModel], list[dict]]:
+    """Train every job (in parallel); returns the trained models by label and the failures."""
+    trained: dict[str, TrainedModel] = {}
+    failures: list[dict] = []
+    if not jobs:
+        return trained, failures
+    executor = make_executor(backend, min(workers or len(jobs), len(jobs)), address)
+    for outcome in executor.run(train_task, list(jobs)):
+        if outcome.error is None:
+            trained[outcome.result.label] = outcome.result
+        else:
+            failures.append({"task": f"training {outcome.task.label}", "error": outcome.error})
+            print(f"training {outcome.task.label} failed: {outcome.error}", file=sys.stderr)
+    return trained, failures
+
+
+def run_study(
+    models: Sequence[ModelJob],
+    plans: Sequence[EvaluationPlan],
+    *,
+    env_options: dict[str, Any] | None = None,
+    workers: int | None = None,
+    train_workers: int | None = None,
+    backend: str = "local",
+    address: str | None = None,
+    progress: bool = True,
+    strict: bool = True,
+) -> Study:
+    """Train ``models``, then run every evaluation plan with ``env_options``.
+
+    ``strict``: a failed training or evaluation episode raises RuntimeError (the replication
+    needs every number); otherwise failures are collected in :attr:`Study.failures` and the
+    failed models left out of the evaluations."""
+    started = time.perf_counter()
+    trained, failures = train_models(
+        models, workers=train_workers or workers, backend=backend, address=address
+    )
+    if failures and strict:
+        raise RuntimeError(f"{failures[0]['task']} failed: {failures[0]['error']}")
+    train_wall = time.perf_counter() - started
+    labels = {job.label for job in models}
+    evaluations = []
+    for plan in plans:
+        model_of = {c: plan.models.get(c, c) for c in plan.controllers if plan.models.get(c, c) in labels}
+        controllers = [c for c in plan.controllers if c not in model_of or model_of[c] in trained]
+        options = {
+            c: {"controller": LEARNED, "checkpoint": str(trained[model_of[c]].model)}
+            for c in controllers
+            if c in model_of
+        }
+        evaluation = evaluate(
+            plan.net,
+            plan.demands,
+            controllers,
+            plan.runs,
+            plan.out,
+            workers=workers,
+            seed=plan.seed,
+            reference=plan.reference,
+            env_options=env_options,
+            controller_options=options,
+            progress=progress,
+            backend=backend,
+            address=address,
+        )
+        if evaluation.failures and strict:
+            raise RuntimeError(
+                f"{len(evaluation.failures)} evaluation episodes failed; see {plan.out / 'report.md'}"
+            )
+        failures += [{"task": f"{plan.out}: {f.task}", "error": f.error} for f in evaluation.failures]
+        evaluations.append(evaluation)
+    wall = {"training": train_wall, "evaluation": sum(e.wall_s for e in evaluations)}
+    wall["total"] = time.perf_counter() - started
+    return Study(trained, evaluations, failures, wall)
