@@ -23,6 +23,7 @@ from marl_tsc.paper import (
     q_network,
     seed_label,
 )
+from marl_tsc.tables import markdown_table
 
 
 def versions() -> dict[str, str]:
@@ -60,27 +61,23 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         "",
         ("Mean over training seeds, shaded from the best to the worst seed." if many else ""),
         "",
-        "| trained on | seed | first episode queue / wait | last episode queue / wait | "
-        "last episode final queue | last episode phase counts |",
-        "|---|---|---|---|---|---|",
-    ]
-    for p in TRAIN_PATTERNS:
-        for s in seeds:
-            log = logs[model_label(p, s)]
-            first, last = log[0], log[-1]
-            counts = [last[f"action_{k}"] for k in range(8)]
-            lines.append(
-                f"| {p} | {s} | {first['avg_queue']:.2f} / {first['avg_wait']:.1f} | "
-                f"{last['avg_queue']:.2f} / "
-                f"{last['avg_wait']:.1f} | {last['final_queue']:.0f} | {counts} |"
-            )
-    lines += [
+        markdown_table(
+            [
+                "trained on",
+                "seed",
+                "first episode queue / wait",
+                "last episode queue / wait",
+                "last episode final queue",
+                "last episode phase counts",
+            ],
+            [_training_row(p, s, logs[model_label(p, s)]) for p in TRAIN_PATTERNS for s in seeds],
+        ),
         "",
         "A policy that holds one phase shows as one dominant phase count and a large final queue.",
         "",
     ]
     cells = {(r["train"], r["test"]): r for r in results["table4"]}
-    header = ["| train \\ test | " + " | ".join(TEST_PATTERNS) + " |", "|---" * 5 + "|"]
+    header = ["train \\ test", *TEST_PATTERNS]
     spread = (
         f"mean over the {len(seeds)} training seeds of each model's mean over {runs} runs, best and "
         "worst seed in brackets"
@@ -94,16 +91,26 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         "",
         "**Ours**",
         "",
-        *header,
+        markdown_table(
+            header, [[t, *(_cell(cells[(t, d)], many) for d in TEST_PATTERNS)] for t in TRAIN_PATTERNS]
+        ),
+        "",
+        "**Paper**",
+        "",
+        markdown_table(
+            header,
+            [
+                [
+                    t,
+                    *(
+                        f"{c['paper_avg_queue']:.2f} / {c['paper_avg_wait']:.2f}"
+                        for c in (cells[(t, d)] for d in TEST_PATTERNS)
+                    ),
+                ]
+                for t in TRAIN_PATTERNS
+            ],
+        ),
     ]
-    for train_p in TRAIN_PATTERNS:
-        row = [_cell(cells[(train_p, t)], many) for t in TEST_PATTERNS]
-        lines.append(f"| {train_p} | " + " | ".join(row) + " |")
-    lines += ["", "**Paper**", "", *header]
-    for train_p in TRAIN_PATTERNS:
-        paper = [cells[(train_p, t)] for t in TEST_PATTERNS]
-        row = [f"{c['paper_avg_queue']:.2f} / {c['paper_avg_wait']:.2f}" for c in paper]
-        lines.append(f"| {train_p} | " + " | ".join(row) + " |")
     gridlocked = [
         f"{c['train']}->{c['test']}: {c['gridlocked_seeds']}"
         for c in results["table4"]
@@ -128,31 +135,26 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
     ]
     means = {(m["controller"], m["demand"], m["metric"]): m for m in results["fig5_means"]}
     for metric in ("avg_queue", "avg_wait", "time_loss"):
-        lines += [f"**{metric}**", "", "| controller | " + " | ".join(TEST_PATTERNS) + " |"]
-        lines.append("|---" * (len(TEST_PATTERNS) + 1) + "|")
-        for c in ["dqn", *BENCHMARKS]:
-            values = [means[(c, d, metric)] for d in TEST_PATTERNS]
-            lines.append(
-                f"| {c} | "
-                + " | ".join(f"{v['mean']:.2f} [{v['low']:.2f}, {v['high']:.2f}]" for v in values)
-                + " |"
-            )
-        lines.append("")
+        table = [
+            [c, *(_low_high(means[(c, d, metric)]) for d in TEST_PATTERNS)] for c in ["dqn", *BENCHMARKS]
+        ]
+        lines += [f"**{metric}**", "", markdown_table(["controller", *TEST_PATTERNS], table), ""]
     lines += [
         "Improvement of RL over the time-loss-based benchmark (delay_based), paired on seeds, "
         "100 x (delay_based - RL) / delay_based, per training seed:",
         "",
-        "| pattern | seed | queue: ours [95% CI of the difference, veh] | wait: ours [95% CI, s] |",
-        "|---|---|---|---|",
     ]
     by = {(p["controller"], p["demand"], p["metric"]): p for p in results["improvement_vs_delay_based"]}
-    for p in TEST_PATTERNS:
-        for s in seeds:
-            q, w = by[(seed_label(s), p, "avg_queue")], by[(seed_label(s), p, "avg_wait")]
-            lines.append(
-                f"| {p} | {s} | {q['improvement_pct']:.1f}% [{q['ci95_low']:.2f}, {q['ci95_high']:.2f}] | "
-                f"{w['improvement_pct']:.1f}% [{w['ci95_low']:.2f}, {w['ci95_high']:.2f}] |"
-            )
+    lines.append(
+        markdown_table(
+            ["pattern", "seed", "queue: ours [95% CI of the difference, veh]", "wait: ours [95% CI, s]"],
+            [
+                [p, s, *(_improvement(by[(seed_label(s), p, m)]) for m in ("avg_queue", "avg_wait"))]
+                for p in TEST_PATTERNS
+                for s in seeds
+            ],
+        )
+    )
     lo_q, hi_q = PAPER_IMPROVEMENT["avg_queue"]
     lo_w, hi_w = PAPER_IMPROVEMENT["avg_wait"]
     lines += [
@@ -166,15 +168,28 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         "significantly higher on either; improvement in percent of the benchmark's mean, mean over "
         "seeds [lowest, highest].",
         "",
-        "| benchmark | pattern | better on both | worse on either | queue improvement | wait improvement |",
-        "|---|---|---|---|---|---|",
+        markdown_table(
+            [
+                "benchmark",
+                "pattern",
+                "better on both",
+                "worse on either",
+                "queue improvement",
+                "wait improvement",
+            ],
+            [
+                [
+                    r["benchmark"],
+                    r["demand"],
+                    r["better"],
+                    r["worse"],
+                    _pct(r, "avg_queue"),
+                    _pct(r, "avg_wait"),
+                ]
+                for r in results["rl_vs_benchmarks"]
+            ],
+        ),
     ]
-    for r in results["rl_vs_benchmarks"]:
-        lines.append(
-            f"| {r['benchmark']} | {r['demand']} | {r['better']} | {r['worse']} | "
-            f"{r['avg_queue_pct']:.1f}% [{r['avg_queue_pct_min']:.1f}, {r['avg_queue_pct_max']:.1f}] | "
-            f"{r['avg_wait_pct']:.1f}% [{r['avg_wait_pct_min']:.1f}, {r['avg_wait_pct_max']:.1f}] |"
-        )
     lines += [
         "",
         "## Generalisation against max-pressure, over training seeds",
@@ -183,16 +198,23 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         "seeds significantly better on both queue and wait / seeds (significantly worse on either), "
         "queue improvement mean over seeds [lowest, highest].",
         "",
-        *header,
     ]
     gen = {(r["train"], r["test"]): r for r in results["generalisation"]}
-    for train_p in TRAIN_PATTERNS:
-        row = [
-            f"{g['better']}/{g['seeds']} ({g['worse']} worse), {g['avg_queue_pct']:.1f}% "
-            f"[{g['avg_queue_pct_min']:.1f}, {g['avg_queue_pct_max']:.1f}]"
-            for g in (gen[(train_p, t)] for t in TEST_PATTERNS)
-        ]
-        lines.append(f"| {train_p} | " + " | ".join(row) + " |")
+    lines.append(
+        markdown_table(
+            header,
+            [
+                [
+                    t,
+                    *(
+                        f"{g['better']}/{g['seeds']} ({g['worse']} worse), {_pct(g, 'avg_queue')}"
+                        for g in (gen[(t, d)] for d in TEST_PATTERNS)
+                    ),
+                ]
+                for t in TRAIN_PATTERNS
+            ],
+        )
+    )
     everywhere = [
         p
         for p in TEST_PATTERNS
@@ -232,6 +254,32 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _training_row(pattern: str, seed: int, log: list[dict]) -> list:
+    first, last = log[0], log[-1]
+    counts = [last[f"action_{k}"] for k in range(8)]
+    return [
+        pattern,
+        seed,
+        f"{first['avg_queue']:.2f} / {first['avg_wait']:.1f}",
+        f"{last['avg_queue']:.2f} / {last['avg_wait']:.1f}",
+        f"{last['final_queue']:.0f}",
+        counts,
+    ]
+
+
+def _low_high(v: dict) -> str:
+    return f"{v['mean']:.2f} [{v['low']:.2f}, {v['high']:.2f}]"
+
+
+def _improvement(p: dict) -> str:
+    return f"{p['improvement_pct']:.1f}% [{p['ci95_low']:.2f}, {p['ci95_high']:.2f}]"
+
+
+def _pct(r: dict, metric: str) -> str:
+    """Mean improvement over seeds [lowest, highest], percent."""
+    return f"{r[f'{metric}_pct']:.1f}% [{r[f'{metric}_pct_min']:.1f}, {r[f'{metric}_pct_max']:.1f}]"
 
 
 def _cell(c: dict, many: bool) -> str:

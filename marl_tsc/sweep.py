@@ -42,6 +42,7 @@ from marl_tsc.files import read_toml, write_csv, write_json, write_text
 from marl_tsc.metrics import GRIDLOCK_QUEUE, gridlocked
 from marl_tsc.pipeline import LEARNED, EvaluationPlan, ModelJob, run_study, training_config
 from marl_tsc.presets import load_preset
+from marl_tsc.tables import markdown_table, mean_ci
 
 
 @dataclass(frozen=True)
@@ -187,14 +188,14 @@ def _report(
         f"{list(config.train_seeds)}, {config.runs} evaluation runs; backend {backend}; "
         f"{trained} model(s) trained now; {wall['total']:.0f} s (training {wall['training']:.0f} s).",
         "",
-        "| scenario | controller | avg_queue | avg_wait | delay |",
-        "|---|---|---|---|---|",
     ]
     cell = {(r["scenario"], r["controller"], r["metric"]): r for r in rows}
-    for scenario, controller in dict.fromkeys((r["scenario"], r["controller"]) for r in rows):
-        values = [cell.get((scenario, controller, m)) for m in ("avg_queue", "avg_wait", "delay")]
-        text = [f"{v['mean']:.2f} [{v['ci95_low']:.2f}, {v['ci95_high']:.2f}]" if v else "-" for v in values]
-        lines.append(f"| {scenario} | {controller} | " + " | ".join(text) + " |")
+    metrics = ("avg_queue", "avg_wait", "delay")
+    table = [
+        [scenario, controller, *(mean_ci(cell.get((scenario, controller, m))) for m in metrics)]
+        for scenario, controller in dict.fromkeys((r["scenario"], r["controller"]) for r in rows)
+    ]
+    lines.append(markdown_table(["scenario", "controller", *metrics], table))
     lines += _over_seeds(rows)
     lines += ["", f"## Failed tasks (after retries): {len(failures)}", ""]
     lines += [f"- {f['task']}: {f['error']}" for f in failures] or ["none"]
@@ -247,15 +248,14 @@ def _over_seeds(rows: list[dict]) -> list[str]:
         "",
         f"## Over training seeds (gridlocked: mean avg_queue > {GRIDLOCK_QUEUE:g} veh/lane)",
         "",
-        "| scenario | metric | seeds | mean over seeds | std over seeds | best | worst (seed) | gridlocked |",
-        "|---|---|---|---|---|---|---|---|",
     ]
-    for r in summary:
-        lines.append(
-            f"| {r['scenario']} | {r['metric']} | {r['seeds']} | {r['mean']:.2f} | {r['std']:.2f} | "
-            f"{r['best']:.2f} | {r['worst']:.2f} ({r['worst_seed']}) | {r['gridlocked']} |"
-        )
-    return lines
+    header = ["scenario", "metric", "seeds", "mean over seeds", "std over seeds", "best", "worst (seed)"]
+    table = [
+        [r["scenario"], r["metric"], r["seeds"], f"{r['mean']:.2f}", f"{r['std']:.2f}", f"{r['best']:.2f}",
+         f"{r['worst']:.2f} ({r['worst_seed']})", r["gridlocked"]]
+        for r in summary
+    ]  # fmt: skip
+    return [*lines, markdown_table([*header, "gridlocked"], table)]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
