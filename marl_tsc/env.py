@@ -420,8 +420,11 @@ class TrafficSignalEnv(ParallelEnv):
         return self._summary()
 
     def _summary(self) -> dict[str, float]:
-        total, vehicles = self._sim.delay()
-        return self._metrics.summary(self._sim.trip_statistics()["time_loss"], total / max(1, vehicles))
+        totals = self._sim.trip_totals()
+        per_vehicle = {
+            k: totals[k] / max(1, totals["vehicles"]) for k in ("delay", "travel_time", "waiting_time")
+        }
+        return self._metrics.summary(self._sim.trip_statistics()["time_loss"], **per_vehicle)
 
     @property
     def reading(self) -> LaneReading:

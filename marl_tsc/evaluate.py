@@ -42,6 +42,11 @@ def _controller_options(pairs: Sequence[str]) -> dict[str, dict]:
     return options
 
 
+def _forced(options: dict[str, dict]) -> dict[str, dict]:
+    """``force`` for every trained model among the controller options (those with a checkpoint)."""
+    return {name: {**o, "force": True} if "checkpoint" in o else o for name, o in options.items()}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m marl_tsc.evaluate",
@@ -85,6 +90,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         metavar="CONTROLLER.OPTION=VALUE",
         help="controller option, e.g. actuated.max_green=45 (repeatable)",
     )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="evaluate trained models on a network other than their own (a generalisation study; "
+        "the report says so)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     given = {"horizon": args.horizon, "delta": args.delta, "yellow": args.yellow}
@@ -100,7 +111,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             seed=args.seed,
             reference=args.reference,
             env_options=env_options,
-            controller_options=_controller_options(args.set),
+            controller_options=_forced(_controller_options(args.set))
+            if args.force
+            else _controller_options(args.set),
             progress=not args.no_progress,
             backend=args.backend,
             address=args.address,

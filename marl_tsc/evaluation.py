@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import io
 import json
 import sys
 import time
@@ -36,7 +37,7 @@ from marl_tsc.controllers import CONTROLLERS, Controller, ControllerError, DQNCo
 from marl_tsc.env import TrafficSignalEnv
 from marl_tsc.episode import run_episode
 from marl_tsc.executor import Outcome, make_executor
-from marl_tsc.files import write_csv, write_json, write_text
+from marl_tsc.files import output_folder, write_csv, write_json, write_text
 from marl_tsc.learner import Learner, load_checkpoint, trained_env_options
 from marl_tsc.plots import box_plots
 from marl_tsc.seeds import EVALUATION_BASE, validation_seed
@@ -48,6 +49,8 @@ METRICS = (
     "avg_wait",
     "time_loss",
     "delay",
+    "travel_time",
+    "waiting_time",
     "throughput",
     "final_queue",
     "teleports",
@@ -173,11 +176,17 @@ def plan(
 
 
 def _read_rows(path: Path) -> list[dict]:
-    """Finished rows of an earlier run; a partly written last line is dropped."""
+    """Finished rows of an earlier run. A last line without its newline was cut mid-write (a
+    cut number may still parse): it is dropped, said on stderr, and the file rewritten, so the
+    next row starts on a line of its own."""
     if not path.exists():
         return []
-    with path.open(newline="", encoding="utf-8") as handle:
-        rows = list(csv.DictReader(handle))
+    text = path.read_text(encoding="utf-8")
+    cut = 0
+    if text and not text.endswith("\n"):
+        text, cut = text[: text.rfind("\n") + 1], 1
+        print(f"{path}: dropped 1 partly written row (an interrupted write); it runs again", file=sys.stderr)
+    rows = list(csv.DictReader(io.StringIO(text, newline="")))
     columns = list(COLUMNS)
     good = []
     for row in rows:
@@ -191,7 +200,7 @@ def _read_rows(path: Path) -> list[dict]:
             )
         except (KeyError, TypeError, ValueError):
             continue
-    if len(good) != len(rows) or (rows and list(rows[0]) != columns):
+    if cut or len(good) != len(rows) or (rows and list(rows[0]) != columns):
         write_csv(path, good, columns)
     return good
 
@@ -230,7 +239,7 @@ def evaluate(
     ``backend`` / ``address`` choose the executor (:func:`marl_tsc.executor.make_executor`);
     the results do not depend on it: every episode's seed is fixed by its run number."""
     started = time.perf_counter()
-    out = Path(out)
+    out = output_folder(out)
     tasks = plan(net, demands, controllers, runs, seed, env_options, controller_options)
     executor = make_executor(backend, workers, address) if tasks else None
     config = {  # models are told apart by their rows' checkpoint hash, not by their paths
@@ -293,9 +302,9 @@ def evaluate(
                 rows, metric, list(controllers), demand_labels, out / f"box_{metric}.png"
             )
     wall = time.perf_counter() - started
-    files["report"] = write_text(
-        out / "report.md", report(summary, comparison, controllers, demand_labels, len(todo), wall, failures)
-    )
+    forced = [c for c, o in (controller_options or {}).items() if o.get("force") and c in controllers]
+    text = report(summary, comparison, controllers, demand_labels, len(todo), wall, failures, forced)
+    files["report"] = write_text(out / "report.md", text)
     return Evaluation(
         rows, summary, comparison, failures, {k: v for k, v in files.items() if v}, wall, len(todo)
     )
@@ -340,9 +349,16 @@ def report(
     ran: int,
     wall_s: float,
     failures: list[Outcome],
+    forced: Sequence[str] = (),
 ) -> str:
-    """The Markdown report of an evaluation."""
+    """The Markdown report of an evaluation; ``forced``: trained models run on a network other
+    than their own (``--force``), said at the top."""
     parts = ["# Evaluation", "", f"Episodes run now: {ran}; wall time {wall_s:.1f} s.", ""]
+    if forced:
+        parts += [
+            f"Generalisation: {', '.join(forced)} may run on a network they were not trained on (--force).",
+            "",
+        ]
     for metric in PLOT_METRICS:
         parts += [f"## {metric}: mean [95% CI]", "", summary_table(summary, controllers, demands, metric), ""]
         parts += [f"![{metric}](box_{metric}.png)", ""]

@@ -19,8 +19,10 @@ from __future__ import annotations
 import multiprocessing
 import os
 import socket
+from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -60,7 +62,8 @@ def _error(err: BaseException) -> str:
     return f"{type(err).__name__}: {err}"
 
 
-def _check_count(name: str, value: Any, low: int) -> None:
+def check_count(name: str, value: Any, low: int) -> None:
+    """ValueError naming ``name`` unless ``value`` is an int >= ``low`` (counts never default)."""
     if not isinstance(value, int) or isinstance(value, bool) or value < low:
         raise ValueError(f"{name} must be an int >= {low}, got {value!r}")
 
@@ -70,13 +73,16 @@ class LocalPool:
 
     Args:
         workers: number of processes (default: the number of CPU cores); 1 runs in-process.
-        retries: further tries of a task that raised, before it is reported as failed.
+        retries: further tries of a task that raised, or whose worker process died, before it is
+            reported as failed. A worker's death breaks the whole pool; the tasks that were in
+            flight then run again one at a time on a fresh pool, so only the task whose worker
+            dies spends its retries. ``Outcome.attempts`` counts the runs a task was started.
     """
 
     def __init__(self, workers: int | None = None, retries: int = 1) -> None:
         workers = default_workers() if workers is None else workers
-        _check_count("workers", workers, 1)
-        _check_count("retries", retries, 0)
+        check_count("workers", workers, 1)
+        check_count("retries", retries, 0)
         self.workers = workers
         self.retries = retries
 
@@ -94,32 +100,47 @@ class LocalPool:
                             yield Outcome(task, error=_error(err), attempts=attempt)
             return
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=self.workers, mp_context=context) as pool:
-            pending: dict[Future, tuple[Any, int]] = {}
-            queue = iter(tasks)
-
-            def submit(task: Any, attempt: int) -> None:
-                pending[pool.submit(fn, task)] = (task, attempt)
-
-            for task in queue:  # keep at most 2 tasks per worker in flight
-                submit(task, 1)
-                if len(pending) >= 2 * self.workers:
-                    break
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    task, attempt = pending.pop(future)
-                    error = future.exception()
-                    if error is None:
-                        yield Outcome(task, future.result(), attempts=attempt)
-                    elif attempt <= self.retries:
-                        submit(task, attempt + 1)
-                        continue
+        # entries: (task, runs started so far, failures that are the task's own)
+        queue = deque((task, 0, 0) for task in tasks)
+        suspects: deque = deque()  # in flight when a worker died: rerun one at a time
+        while queue or suspects:  # one pool, and a fresh one whenever a worker process dies
+            with ProcessPoolExecutor(max_workers=self.workers, mp_context=context) as pool:
+                pending: dict[Future, tuple[Any, int, int]] = {}
+                broken = False
+                while not broken and (pending or queue or suspects):
+                    if suspects and not pending:
+                        task, runs, failures = suspects.popleft()
+                        pending[pool.submit(fn, task)] = (task, runs + 1, failures)
+                    elif not suspects:
+                        _fill(pool, fn, queue, pending, 2 * self.workers)  # 2 tasks per worker
+                    alone = len(pending) == 1
+                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for future in done:
+                        task, runs, failures = pending.pop(future)
+                        error = future.exception()
+                        if isinstance(error, BrokenProcessPool):
+                            broken = True
+                            if not alone:  # whose worker died is unknown: all are suspects
+                                suspects.append((task, runs, failures))
+                                continue
+                        if error is None:
+                            yield Outcome(task, future.result(), attempts=runs)
+                        elif failures < self.retries:
+                            queue.append((task, runs, failures + 1))
+                        else:
+                            yield Outcome(task, error=_error(error), attempts=runs)
+                for future, (task, runs, failures) in pending.items():  # lost with the broken pool
+                    if future.done() and not future.cancelled() and future.exception() is None:
+                        yield Outcome(task, future.result(), attempts=runs)
                     else:
-                        yield Outcome(task, error=_error(error), attempts=attempt)
-                    following = next(queue, None)
-                    if following is not None:
-                        submit(following, 1)
+                        suspects.append((task, runs, failures))
+
+
+def _fill(pool: ProcessPoolExecutor, fn: Callable, queue: deque, pending: dict, limit: int) -> None:
+    """Submit queued (task, runs, failures) entries until ``limit`` are in flight."""
+    while queue and len(pending) < limit:
+        task, runs, failures = queue.popleft()
+        pending[pool.submit(fn, task)] = (task, runs + 1, failures)
 
 
 def check_reachable(address: str) -> None:
@@ -173,8 +194,8 @@ class RayPool:
 
     def __init__(self, workers: int | None = None, address: str | None = None, retries: int = 1) -> None:
         if workers is not None:
-            _check_count("workers", workers, 1)
-        _check_count("retries", retries, 0)
+            check_count("workers", workers, 1)
+        check_count("retries", retries, 0)
         self.ray = init_ray(address, workers)
         self.workers = int(self.ray.cluster_resources().get("CPU", workers or 1))
         self.retries = retries

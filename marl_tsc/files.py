@@ -4,6 +4,7 @@ TOML read with clear errors, and where the shipped data lives."""
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import os
 import sys
@@ -77,3 +78,19 @@ def package_data(name: str) -> Path:
     if installed.is_dir():
         return installed
     return _PACKAGE.parent / _SOURCE_LAYOUT[name]
+
+
+def output_folder(path: Path, argument: str = "--out") -> Path:
+    """``path`` as a folder results can be written into; ValueError naming ``argument`` when
+    it is a file or lies below one (checked before any work starts)."""
+    path = Path(path)
+    for folder in (path, *path.parents):
+        if folder.exists() and not folder.is_dir():
+            where = "is a file" if folder == path else f"lies below the file {folder}"
+            raise ValueError(f"{argument} {path} {where}; expected a folder (or a path to create one)")
+    return path
+
+
+def file_digest(path: Path) -> str:
+    """SHA-256 (16 hex digits) of a file's bytes: what a model's scenario is compared by."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]

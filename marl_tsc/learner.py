@@ -28,7 +28,9 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 import random
+import sys
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -121,11 +123,46 @@ class Learner:
         self.log = list(state["log"])
 
 
-def save_checkpoint(learner: Learner, path: Path, extra: dict | None = None) -> Path:
-    """Write the learner's whole state to ``path`` (temp file, fsync, rename)."""
-    return atomic_write(
-        Path(path), lambda tmp: torch.save({**learner.state_dict(), "extra": extra or {}}, tmp)
-    )
+def previous_checkpoint(checkpoint: Path) -> Path:
+    """Where the checkpoint before the latest is kept: ``model.pt`` -> ``model.prev.pt``."""
+    checkpoint = Path(checkpoint)
+    return checkpoint.with_name(f"{checkpoint.stem}.prev{checkpoint.suffix}")
+
+
+def save_checkpoint(
+    learner: Learner, path: Path, extra: dict | None = None, keep_previous: bool = False
+) -> Path:
+    """Write the learner's whole state to ``path`` (temp file, fsync, rename; a failure leaves
+    no temp file). ``keep_previous``: the checkpoint it replaces becomes
+    :func:`previous_checkpoint`, the fallback of :func:`load_resumable`."""
+    path = Path(path)
+
+    def write(tmp: Path) -> None:
+        torch.save({**learner.state_dict(), "extra": extra or {}}, tmp)
+        if keep_previous and path.exists():
+            os.replace(path, previous_checkpoint(path))
+
+    return atomic_write(path, write)
+
+
+def load_resumable(path: Path) -> dict[str, Any] | None:
+    """The state to resume from: the checkpoint at ``path``, else (missing, or unreadable after a
+    crash) the previous one, said on stderr; None when there is neither."""
+    path, previous = Path(path), previous_checkpoint(path)
+    try:
+        return load_checkpoint(path)
+    except (FileNotFoundError, ValueError) as err:
+        if not previous.is_file():
+            if isinstance(err, FileNotFoundError):
+                return None
+            raise
+        state = load_checkpoint(previous)
+        print(
+            f"{path}: {err}; resuming from the previous checkpoint {previous} "
+            f"({state['counters']['episode']} episodes)",
+            file=sys.stderr,
+        )
+        return state
 
 
 def load_checkpoint(path: Path) -> dict[str, Any]:

@@ -9,6 +9,10 @@ Definitions (per episode; "incoming lanes" are the incoming lanes of all control
 | ``time_loss``   | mean SUMO time loss of the vehicles that arrived (tripinfo)         | s per vehicle |
 | ``delay``       | RESCO-style: time loss + departure delay over every scheduled       | s per vehicle |
 |                 | vehicle, arrived, driving or never inserted (:meth:`Simulation.delay`) |            |
+| ``travel_time`` | scheduled departure to arrival (or to the episode's end), over      | s per vehicle |
+|                 | every scheduled vehicle, from SUMO's trip records                    |               |
+| ``waiting_time``| seconds stopped (speed < 0.1 m/s) on the way + departure delay, over | s per vehicle |
+|                 | every scheduled vehicle, from SUMO's trip records                    |               |
 | ``throughput``  | vehicles that reached their destination                             | vehicles      |
 | ``departed``    | vehicles that entered the network                                   | vehicles      |
 | ``final_queue`` | halting vehicles on incoming lanes at the last second (gridlock)    | vehicles      |
@@ -17,6 +21,16 @@ Definitions (per episode; "incoming lanes" are the incoming lanes of all control
 | ``seconds``     | simulated seconds                                                   | s             |
 
 Halting means speed <= 0.1 m/s (SUMO's halting threshold), the paper's queue definition.
+
+Which numbers are independent: ``avg_queue`` and ``avg_wait`` are one measurement (halting
+vehicle-seconds on incoming lanes, divided once by lane-seconds and once by vehicles entered,
+which common random numbers keep nearly equal across controllers): a claim on both is one claim.
+``delay`` and ``travel_time`` differ by each trip's free-flow time, the same for every controller
+on the same arrivals: one claim too. ``waiting_time`` (stopped time per vehicle, from SUMO's
+per-vehicle records, over every scheduled vehicle) is a second family of trip-record metrics, and
+it counts vehicles that never reached an incoming lane (queued at the network's entries), which
+``avg_queue`` cannot see. A claim names which of the three families it rests on:
+lane queue (``avg_queue``), trip delay (``delay``), stopped time (``waiting_time``).
 """
 
 from __future__ import annotations
@@ -55,14 +69,23 @@ class EpisodeMetrics:
         self.collisions += reading.collisions
         self.final_queue = queue
 
-    def summary(self, time_loss: float, delay: float = float("nan")) -> dict[str, float]:
-        """The metrics table above; ``time_loss`` and ``delay`` come from SUMO's trip statistics
-        (:meth:`marl_tsc.sim.Simulation.trip_statistics`, :meth:`~marl_tsc.sim.Simulation.delay`)."""
+    def summary(
+        self,
+        time_loss: float,
+        delay: float = float("nan"),
+        travel_time: float = float("nan"),
+        waiting_time: float = float("nan"),
+    ) -> dict[str, float]:
+        """The metrics table above; ``time_loss``, ``delay``, ``travel_time`` and
+        ``waiting_time`` come from SUMO's trip records
+        (:meth:`marl_tsc.sim.Simulation.trip_statistics`, :meth:`~marl_tsc.sim.Simulation.trip_totals`)."""
         return {
             "avg_queue": self.halting_vehicle_seconds / max(1, self.seconds * self.n_lanes),
             "avg_wait": self.halting_vehicle_seconds / max(1, self.departed),
             "time_loss": float(time_loss),
             "delay": float(delay),
+            "travel_time": float(travel_time),
+            "waiting_time": float(waiting_time),
             "throughput": float(self.arrived),
             "departed": float(self.departed),
             "final_queue": self.final_queue,

@@ -12,6 +12,7 @@ Model labels: the model trained on pattern ``P`` with training seed ``s`` is ``d
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -153,7 +154,7 @@ def seeds_verdict(pairs: list[dict]) -> dict[str, Any]:
     worse = [m for m in models if any(cell[(m, k)]["ci95_low"] > 0 for k in ("avg_queue", "avg_wait"))]
     row: dict[str, Any] = {"seeds": len(models), "better": len(better), "worse": len(worse)}
     for metric in ("avg_queue", "avg_wait"):
-        pct = [cell[(m, metric)]["improvement_pct"] for m in models]
+        pct = [cell[(m, metric)]["improvement_pct"] for m in models] or [math.nan]  # nan: no model
         row |= {f"{metric}_pct": sum(pct) / len(pct), f"{metric}_pct_min": min(pct)}
         row[f"{metric}_pct_max"] = max(pct)
     return row

@@ -164,17 +164,23 @@ def run_study(
     train_workers: int | None = None,
     backend: str = "local",
     address: str | None = None,
+    train_backend: str | None = None,
     progress: bool = True,
     strict: bool = True,
 ) -> Study:
-    """Train ``models``, then run every evaluation plan with ``env_options``.
+    """Train ``models``, then run every evaluation plan with ``env_options``; training runs on
+    ``train_backend`` (default: ``backend``) with ``train_workers`` (default: ``workers``).
 
     ``strict``: a failed training or evaluation episode raises RuntimeError (the replication
     needs every number); otherwise failures are collected in :attr:`Study.failures` and the
     failed models left out of the evaluations."""
     started = time.perf_counter()
+    local = train_backend == "local"
     trained, failures = train_models(
-        models, workers=train_workers or workers, backend=backend, address=address
+        models,
+        workers=train_workers or workers,
+        backend=train_backend or backend,
+        address=None if local else address,
     )
     if failures and strict:
         raise RuntimeError(f"{failures[0]['task']} failed: {failures[0]['error']}")

@@ -35,8 +35,8 @@ from pathlib import Path
 from typing import Any
 
 from marl_tsc import paper
-from marl_tsc.executor import ExecutorError, add_arguments
-from marl_tsc.files import write_csv, write_json, write_text
+from marl_tsc.executor import ExecutorError, add_arguments, check_count
+from marl_tsc.files import output_folder, write_csv, write_json, write_text
 from marl_tsc.paper import BENCHMARKS, TEST_PATTERNS, TRAIN_PATTERNS, TRAIN_SEEDS, model_label, model_name
 from marl_tsc.paper_report import compare_sweeps, report, versions
 from marl_tsc.pipeline import EvaluationPlan, ModelJob, run_study, training_config
@@ -66,7 +66,12 @@ def replicate(
     the mean over seeds with the best and worst seed. ``compare``: output folders of sweeps over
     training seeds (``python -m marl_tsc.sweep experiments/sweeps/seeds_paper.toml`` and
     ``seeds_robust.toml``); the report then gains a section with those presets side by side."""
-    out = Path(out)
+    out = output_folder(out)
+    if episodes is not None:
+        check_count("--episodes", episodes, 1)
+    check_count("--runs", runs, 1)
+    if workers is not None:
+        check_count("--workers", workers, 1)
     seeds = list(dict.fromkeys(int(s) for s in seeds))
     if not seeds or min(seeds) < 0:
         raise ValueError(f"--seeds {seeds}: expected one or more training seeds >= 0")
@@ -76,7 +81,7 @@ def replicate(
                 raise FileNotFoundError(f"--compare {sweep}: no {name}; expected a sweep over training seeds")
     spec = load_preset(preset)
     env_options = dict(spec.env)
-    episodes = episodes or spec.episodes
+    episodes = spec.episodes if episodes is None else episodes
     if quick:
         episodes, runs, seeds = QUICK["episodes"], QUICK["runs"], seeds[: QUICK["seeds"]]
         env_options["horizon"] = QUICK["horizon"]

@@ -31,7 +31,8 @@ from marl_tsc import scenario as scenarios
 from marl_tsc.display import DisplayError
 from marl_tsc.env import TrafficSignalEnv
 from marl_tsc.evaluation import EVALUATION_SEED
-from marl_tsc.executor import ExecutorError, add_arguments
+from marl_tsc.executor import ExecutorError, add_arguments, check_count
+from marl_tsc.files import output_folder
 from marl_tsc.pipeline import EvaluationPlan, ModelJob, run_study, training_config
 from marl_tsc.plots import learning_curves
 from marl_tsc.presets import load_preset
@@ -62,14 +63,20 @@ def run(
     backend: str = "local",
     address: str | None = None,
 ) -> dict[str, Any]:
-    """Train, evaluate and report; returns the evaluation summary rows and file paths."""
+    """Train, evaluate and report; returns the evaluation summary rows and file paths.
+
+    Every argument is checked before anything is simulated."""
+    for name, value, low in (("--episodes", episodes, 1), ("--runs", runs, 1), ("--actors", actors, 0)):
+        check_count(name, value, low)
+    if workers is not None:
+        check_count("--workers", workers, 1)
     spec = load_preset(preset)
     overrides = {"horizon": horizon, "observation": observation}
     env_options = {**spec.env, **{k: v for k, v in overrides.items() if v is not None}}
     routes = [str(r) for r in route_files]
     probe = TrafficSignalEnv(net=net, demand=demand, route_files=routes or None, **env_options)
     label = probe.scenario.name.replace("/", "__")  # "grid3x3/P1", or a file's stem
-    out = Path(out or Path("results") / "run" / f"{label}__{seed}")
+    out = output_folder(out or Path("results") / "run" / f"{label}__{seed}")
     paper_layout = all(is_paper_layout(j) for j in probe.network.junctions.values())
     baselines = [
         b for b in BASELINES if b != "green_wave" or (len(probe.possible_agents) > 1 and paper_layout)
@@ -97,13 +104,11 @@ def run(
         env_options=env_options,
         workers=workers,
         train_workers=1,
-        backend="local" if actors else backend,
-        address=None if actors else address,
+        backend=backend,
+        address=address,
+        train_backend="local",  # in this process, as its rollout actors expect
         progress=progress,
-        strict=False,
     )
-    if MODEL not in study.trained:
-        raise RuntimeError(study.failures[0]["error"])
     trained = study.trained[MODEL]
     learning_curves({probe.scenario.name: [trained.log]}, ["avg_queue", "avg_wait"], out / "training.png")
     evaluation = study.evaluations[0]

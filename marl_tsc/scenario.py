@@ -16,6 +16,7 @@ or a ``.net.xml`` with ``route_files``.
 
 from __future__ import annotations
 
+import itertools
 import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, replace
@@ -213,8 +214,10 @@ def resolve(
 
 
 def check_routes(route_file: Path, network: Network) -> None:
-    """Raise ValueError when ``route_file`` is not a SUMO route file or names an edge that the
-    network lacks (SUMO would otherwise fail deep inside a run)."""
+    """Raise NetworkFileError when ``route_file`` is not a SUMO route file, names an edge that
+    the network lacks, or drives from one edge to another that it does not connect to (e.g. a
+    U-turn the network has no connection for): SUMO would otherwise fail deep inside a run.
+    A route nested in a vehicle or flow is named by that vehicle's or flow's id."""
     try:
         root = ET.parse(route_file).getroot()
     except ET.ParseError as err:
@@ -223,14 +226,23 @@ def check_routes(route_file: Path, network: Network) -> None:
         ) from err
     if root.tag != "routes":
         raise NetworkFileError(f"{route_file} has root element <{root.tag}>; expected a SUMO <routes> file")
-    for element in root.iter():
-        names = (element.get("edges") or "").split()
-        names += [
-            element.get(k) for k in ("from", "to") if element.get(k) and element.tag in ("trip", "flow")
-        ]
-        for edge in names:
-            if edge not in network.edges:
-                raise NetworkFileError(
-                    f"{route_file}: {element.tag} {element.get('id')!r} uses edge {edge!r}, "
-                    f"which is not in {network.path}"
-                )
+    for item in root:  # vehicles, flows, trips, routes; a nested route is named by its owner
+        for element in (item, *item):
+            what = f"{item.tag} {item.get('id')!r}"
+            route = (element.get("edges") or "").split()
+            ends = [
+                element.get(k) for k in ("from", "to") if element.get(k) and element.tag in ("trip", "flow")
+            ]
+            for edge in route + ends:
+                if edge not in network.edges:
+                    raise NetworkFileError(
+                        f"{route_file}: {what} uses edge {edge!r}, which is not in {network.path}"
+                    )
+            for here, there in itertools.pairwise(route):
+                if network.successors and there not in network.successors.get(here, ()):
+                    turn = " (a U-turn)" if network.edges[here][::-1] == network.edges[there] else ""
+                    raise NetworkFileError(
+                        f"{route_file}: {what} drives from edge {here!r} to {there!r}{turn}, but "
+                        f"{network.path} connects no lane of {here!r} to {there!r}; fix the route "
+                        "or add the connection"
+                    )

@@ -274,7 +274,8 @@ class Simulation:
         try:
             sumo.simulationStep()
         except (sumo.TraCIException, getattr(sumo, "FatalTraCIError", RuntimeError)) as err:
-            raise SimulationError(f"SUMO failed during a step (sumo-gui closed?): {err}") from err
+            hint = " (sumo-gui closed?)" if self.config.gui else ""
+            raise SimulationError(f"SUMO failed during a step{hint}: {err}") from err
         return self.counts()
 
     def counts(self) -> StepCounts:
@@ -342,34 +343,63 @@ class Simulation:
 
     def trip_statistics(self) -> dict[str, float]:
         """SUMO's running trip averages over arrived vehicles: ``time_loss`` (s), ``duration`` (s),
-        ``depart_delay`` (s) and ``count`` (vehicles)."""
+        ``depart_delay`` (s), ``waiting_time`` (s stopped, speed < 0.1 m/s) and ``count``
+        (vehicles)."""
         sumo = self._api()
         keys = {
             "time_loss": "device.tripinfo.timeLoss",
             "duration": "device.tripinfo.duration",
             "depart_delay": "device.tripinfo.departDelay",
+            "waiting_time": "device.tripinfo.waitingTime",
             "count": "device.tripinfo.count",
         }
         return {name: float(sumo.simulation.getParameter("", key)) for name, key in keys.items()}
 
-    def delay(self) -> tuple[float, int]:
-        """Delay so far, in the manner of the RESCO benchmark: (total seconds, vehicles).
+    def trip_totals(self) -> dict[str, float]:
+        """Per-vehicle totals so far from SUMO's trip records, over every scheduled vehicle:
+        arrived (its tripinfo), still driving (its trip so far) or never inserted (waiting to
+        depart), as RESCO's delay and ``--tripinfo-output.write-unfinished`` count them.
 
-        Every vehicle scheduled so far counts once: an arrived one with its tripinfo time loss
-        plus departure delay, one still driving with its time loss so far plus its departure
-        delay, one never inserted (still waiting to depart) with the time since its scheduled
-        departure. Mean delay = total / vehicles.
+        Returns seconds summed over vehicles, and ``vehicles``:
+
+        - ``delay``: time loss + departure delay;
+        - ``travel_time``: from the scheduled departure to the arrival (or to now): duration +
+          departure delay;
+        - ``waiting_time``: seconds stopped on the way (speed < 0.1 m/s) + departure delay.
+
+        A never-inserted vehicle adds the time since its scheduled departure to each.
         """
         sumo = self._api()
         trips = self.trip_statistics()
         count = int(trips["count"])
-        total = (trips["time_loss"] + trips["depart_delay"]) * count if count else 0.0
-        vehicle = sumo.vehicle
+        arrived = {
+            "delay": trips["time_loss"] + trips["depart_delay"],
+            "travel_time": trips["duration"] + trips["depart_delay"],
+            "waiting_time": trips["waiting_time"] + trips["depart_delay"],
+        }
+        totals = {k: v * count if count else 0.0 for k, v in arrived.items()}
+        vehicle, now = sumo.vehicle, self.time()
         running = vehicle.getIDList()
-        total += sum(vehicle.getTimeLoss(v) + vehicle.getDepartDelay(v) for v in running)
+        waited = [vehicle.getDepartDelay(v) for v in running]
+        totals["delay"] += sum(vehicle.getTimeLoss(v) + w for v, w in zip(running, waited, strict=True))
+        totals["travel_time"] += sum(
+            now - vehicle.getDeparture(v) + w for v, w in zip(running, waited, strict=True)
+        )
+        totals["waiting_time"] += sum(
+            float(vehicle.getParameter(v, "device.tripinfo.waitingTime")) + w
+            for v, w in zip(running, waited, strict=True)
+        )
         pending = sumo.simulation.getPendingVehicles()  # their departure delay runs until now
-        total += sum(vehicle.getDepartDelay(v) for v in pending)
-        return float(total), count + len(running) + len(pending)
+        held = sum(vehicle.getDepartDelay(v) for v in pending)
+        for key in totals:
+            totals[key] += held
+        return {**{k: float(v) for k, v in totals.items()}, "vehicles": count + len(running) + len(pending)}
+
+    def delay(self) -> tuple[float, int]:
+        """Delay so far, in the manner of the RESCO benchmark: (total seconds, vehicles); see
+        :meth:`trip_totals`. Mean delay = total / vehicles."""
+        totals = self.trip_totals()
+        return totals["delay"], int(totals["vehicles"])
 
     @property
     def api(self) -> ModuleType:

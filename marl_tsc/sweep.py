@@ -38,7 +38,7 @@ from marl_tsc import scenario as scenarios
 from marl_tsc.controllers import CONTROLLERS
 from marl_tsc.evaluation import EVALUATION_SEED
 from marl_tsc.executor import ExecutorError, add_arguments
-from marl_tsc.files import read_toml, write_csv, write_json, write_text
+from marl_tsc.files import output_folder, read_toml, write_csv, write_json, write_text
 from marl_tsc.metrics import GRIDLOCK_QUEUE, gridlocked
 from marl_tsc.pipeline import LEARNED, EvaluationPlan, ModelJob, run_study, training_config
 from marl_tsc.presets import load_preset
@@ -119,7 +119,7 @@ def run_sweep(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Run (or resume) a sweep into ``out``; returns the evaluation summaries and failures."""
-    out = Path(out)
+    out = output_folder(out)
     spec = load_preset(config.preset)
     env_options = {**spec.env, **config.env}
     groups = _groups(config)

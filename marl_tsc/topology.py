@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 THROUGH, LEFT, RIGHT, UTURN = "through", "left", "right", "uturn"
@@ -97,6 +97,8 @@ class Network:
         lanes: every non-internal lane by id.
         edges: every non-internal edge id -> (from node, to node).
         nodes: every junction id -> (x, y) position in metres.
+        successors: every non-internal edge id -> the edges a vehicle may drive onto from it
+            (SUMO's ``<connection>`` elements; a U-turn is there only when the net has one).
     """
 
     path: Path
@@ -104,6 +106,7 @@ class Network:
     lanes: dict[str, Lane]
     edges: dict[str, tuple[str, str]]
     nodes: dict[str, tuple[float, float]]
+    successors: dict[str, frozenset[str]] = field(default_factory=dict)
 
 
 def _compass(dx: float, dy: float) -> tuple[str, float]:
@@ -172,8 +175,11 @@ def read_network(path: Path | str) -> Network:
     # internal lane -> next internal lane, to follow split internal connections to a request index
     via_next: dict[str, str] = {}
     controlled: dict[str, list[ET.Element]] = {tls: [] for tls in programs}
+    successors: dict[str, set[str]] = {edge: set() for edge in edges}
     for conn in root.iter("connection"):
         source = conn.get("from", "")
+        if source in successors:
+            successors[source].add(conn.get("to", ""))
         if source.startswith(":") and conn.get("via"):
             via_next[f"{source}_{conn.get('fromLane')}"] = conn.get("via", "")
         tls = conn.get("tl")
@@ -189,7 +195,8 @@ def read_network(path: Path | str) -> Network:
         junctions[tls] = _signal_junction(
             path, tls, controlled[tls], programs[tls], nodes, edges, requests, via_next, program_ids[tls]
         )
-    return Network(path=path, junctions=junctions, lanes=lanes, edges=edges, nodes=nodes)
+    follow = {edge: frozenset(to) for edge, to in successors.items()}
+    return Network(path=path, junctions=junctions, lanes=lanes, edges=edges, nodes=nodes, successors=follow)
 
 
 def _signal_junction(

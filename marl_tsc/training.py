@@ -25,14 +25,9 @@ import numpy as np
 import torch
 
 from marl_tsc.dqn import DQNConfig, epsilon, learn_step
-from marl_tsc.env import TrafficSignalEnv
-from marl_tsc.learner import (
-    MODEL_OPTIONS,
-    Learner,
-    best_checkpoint,
-    load_checkpoint,
-    save_checkpoint,
-)
+from marl_tsc.env import OPTION_NAMES, TrafficSignalEnv
+from marl_tsc.files import file_digest
+from marl_tsc.learner import MODEL_OPTIONS, Learner, best_checkpoint, load_resumable, save_checkpoint
 from marl_tsc.rollouts import make_envs
 from marl_tsc.seeds import training_seed
 
@@ -114,16 +109,22 @@ def train(
     obs_dim = int(probe.observation_space(agents[0]).shape[0])
     n_actions = int(probe.action_space(agents[0]).n)
     learner = Learner(obs_dim, n_actions, len(agents), config.dqn, config.seed)
-    if config.checkpoint is not None and Path(config.checkpoint).exists():
-        state = load_checkpoint(config.checkpoint)
+    identity = run_identity(config, probe)
+    state = load_resumable(config.checkpoint) if config.checkpoint is not None else None
+    if state is not None:
         if state["shape"] != learner.shape:
             raise ValueError(
                 f"checkpoint {config.checkpoint} was trained on another network or observation: "
                 f"{state['shape']}, this run has {learner.shape}; it would resume from it: remove it or "
                 "choose another output folder"
             )
+        check_identity(state.get("extra", {}).get("identity"), identity, config)
         learner.load_state_dict(state)
-    extra = {"train": _plain(config), "env": {k: getattr(probe.options, k) for k in MODEL_OPTIONS}}
+    extra = {
+        "train": _plain(config),
+        "env": {k: getattr(probe.options, k) for k in MODEL_OPTIONS},
+        "identity": identity,
+    }
 
     writer = _tensorboard(config)
     bar = _progress_bar(config, learner.episode)
@@ -141,7 +142,7 @@ def train(
                 writer.add_scalar("validation/avg_queue", row["validation_queue"], row["episode"])
         learner.log.append(row)
         if config.checkpoint is not None:
-            save_checkpoint(learner, config.checkpoint, extra)
+            save_checkpoint(learner, config.checkpoint, extra, keep_previous=True)
         if writer is not None:
             for key in TENSORBOARD_SCALARS:
                 writer.add_scalar(f"train/{key}", row[key], row["episode"])
@@ -161,6 +162,53 @@ def train(
         for env in envs:
             env.close()
     return learner
+
+
+def run_identity(config: TrainConfig, env: TrafficSignalEnv) -> dict[str, Any]:
+    """What makes a training run the same run: the scenario's files (by content), demand,
+    window and episode length, every env option, the seed and the hyper-parameters. A resumed
+    run must match it field by field (:func:`check_identity`)."""
+    scenario = env.scenario
+    options = {name: getattr(env.options, name) for name in OPTION_NAMES}
+    return {
+        "net": str(config.net),
+        "network": file_digest(scenario.net_file),
+        "routes": [file_digest(r) for r in scenario.route_files],
+        "demand": config.demand,
+        "begin": scenario.begin,
+        "episode_seconds": env.horizon,
+        "seed": config.seed,
+        "env": json.loads(json.dumps(options, default=str)),
+        "dqn": {k: v for k, v in json.loads(json.dumps(asdict(config.dqn))).items() if k != "torch_threads"},
+    }
+
+
+def check_identity(trained: dict[str, Any] | None, now: dict[str, Any], config: TrainConfig) -> None:
+    """ValueError naming every field in which this run differs from the one the checkpoint
+    holds (a checkpoint written before identities were recorded is not checked)."""
+    if not trained:
+        return
+    differ = []
+    for key, value in now.items():
+        if key == "net" or key not in trained:
+            continue
+        if isinstance(value, dict):
+            differ += [
+                f"{key}.{k}: {trained[key].get(k)!r} -> {v!r}"
+                for k, v in value.items()
+                if trained[key].get(k) != v
+            ]
+        elif trained[key] != value:
+            shown = {
+                "network": f"{trained['net']} -> {now['net']}, files of other content",
+                "routes": "route files of other content",
+            }.get(key, f"{trained[key]!r} -> {value!r}")
+            differ.append(f"{key}: {shown}")
+    if differ:
+        raise ValueError(
+            f"checkpoint {config.checkpoint} holds a model of another run ({'; '.join(differ)}); "
+            "resuming would mix the two: choose another --out, or remove the checkpoint to train anew"
+        )
 
 
 def _batch(agents: list[str], observations: dict, infos: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -337,7 +385,12 @@ def _progress_bar(config: TrainConfig, done: int) -> Any:
 
 
 def _plain(config: TrainConfig) -> dict[str, Any]:
+    """The config as plain data, every path absolute: a checkpoint read from another working
+    directory (watch, evaluate) finds its scenario files."""
     data = asdict(config)
     for key in ("checkpoint", "tensorboard"):
-        data[key] = str(data[key]) if data[key] else None
+        data[key] = str(Path(data[key]).resolve()) if data[key] else None
+    data["route_files"] = [str(Path(r).resolve()) for r in config.route_files]
+    if str(config.net).endswith((".xml", ".sumocfg")):
+        data["net"] = str(Path(config.net).resolve())
     return data

@@ -86,6 +86,22 @@ def test_route_file_with_an_edge_the_network_lacks(tmp_path):
         marl_tsc.parallel_env(net=SINGLE / "single.net.xml", route_files=[routes])
 
 
+def test_a_nested_route_is_named_by_its_flow(tmp_path):
+    routes = tmp_path / "bad.rou.xml"
+    routes.write_text(
+        '<routes><flow id="f1" begin="0" end="60" probability="0.1"><route edges="N-C C-X"/></flow></routes>'
+    )
+    with pytest.raises(NetworkFileError, match=r"flow 'f1' uses edge 'C-X'"):
+        marl_tsc.parallel_env(net=SINGLE / "single.net.xml", route_files=[routes])
+
+
+def test_a_route_through_an_unconnected_u_turn_is_named_before_the_run(tmp_path):
+    routes = tmp_path / "uturn.rou.xml"
+    routes.write_text('<routes><vehicle id="v0" depart="0"><route edges="N-C C-N"/></vehicle></routes>')
+    with pytest.raises(NetworkFileError, match=r"vehicle 'v0' drives from edge 'N-C' to 'C-N' \(a U-turn\)"):
+        marl_tsc.parallel_env(net=SINGLE / "single.net.xml", route_files=[routes])
+
+
 def test_malformed_route_file(tmp_path):
     routes = tmp_path / "broken.rou.xml"
     routes.write_text("<routes><flow")

@@ -95,6 +95,26 @@ def test_interrupted_evaluation_resumes_without_recomputing(tmp_path):
     assert len({(r["controller"], r["seed"]) for r in after}) == 6  # each episode exactly once
 
 
+def test_a_row_cut_in_its_last_field_is_dropped_and_counted(tmp_path, capsys):
+    """A row whose last field was cut (no newline) still parses; it must not be kept."""
+
+    def again():
+        return ev.evaluate("single", ["P1"], ["lqf"], runs=3, out=tmp_path, workers=1, env_options=TINY,
+                           progress=False, reference=None)  # fmt: skip
+
+    again()
+    episodes = tmp_path / "episodes.csv"
+    text = episodes.read_text()
+    assert text.endswith("\n")
+    episodes.write_text(text[:-3])  # the last field loses its last two digits and the newline
+    capsys.readouterr()
+    second = again()
+    assert second.ran == 1 and "dropped 1 partly written row" in capsys.readouterr().err
+    lines = episodes.read_text().splitlines()
+    assert len(lines) == 4 and episodes.read_text().endswith("\n")  # header + 3 whole rows
+    assert len(_rows(episodes)) == 3 and len(second.rows) == 3
+
+
 def test_resume_with_another_configuration_is_refused(tmp_path):
     ev.evaluate(
         "single",

@@ -23,6 +23,30 @@ def flaky(task: tuple[str, int]) -> int:
     return fails * fails
 
 
+def dies(task: tuple[str, int]) -> int:
+    """Kills its own worker process the first ``deaths`` times it runs (counted in a file)."""
+    import os
+    import signal
+
+    counter, deaths = Path(task[0]), task[1]
+    calls = int(counter.read_text()) if counter.exists() else 0
+    counter.write_text(str(calls + 1))
+    if calls < deaths:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return deaths
+
+
+def test_a_task_whose_worker_dies_is_retried_on_a_fresh_pool_then_reported(tmp_path):
+    tasks = [(str(tmp_path / "once"), 1), (str(tmp_path / "always"), 9), (str(tmp_path / "never"), 0)]
+    outcomes = {Path(o.task[0]).name: o for o in LocalPool(2, retries=1).run(dies, tasks)}
+    assert sorted(outcomes) == ["always", "never", "once"]  # nothing dropped, nothing raised
+    # runs started depend on which deaths hit it in flight: at least its own and the retry
+    assert outcomes["once"].result == 1 and outcomes["once"].attempts >= 2
+    assert outcomes["never"].result == 0
+    assert outcomes["always"].error is not None and "terminated abruptly" in outcomes["always"].error
+    assert outcomes["always"].attempts >= 2  # its own deaths spend its one retry, then it is reported
+
+
 @pytest.mark.parametrize("workers", [1, 2])
 def test_local_pool_retries_then_reports_failures(tmp_path, workers):
     tasks = [(str(tmp_path / "a"), 0), (str(tmp_path / "b"), 1), (str(tmp_path / "c"), 5)]

@@ -160,9 +160,9 @@ def test_fixed_runs_the_networks_own_program_off_the_paper_layout(mixed):
     assert options == {"sumo_program": "network"}
 
 
-def _tripinfo_total(path: Path) -> tuple[float, int]:
+def _tripinfo_total(path: Path, field: str = "timeLoss") -> tuple[float, int]:
     trips = list(ET.parse(path).getroot().iter("tripinfo"))
-    return sum(float(t.get("timeLoss")) + float(t.get("departDelay")) for t in trips), len(trips)
+    return sum(float(t.get(field)) + float(t.get("departDelay")) for t in trips), len(trips)
 
 
 def test_delay_matches_sumos_tripinfo_and_counts_vehicles_never_inserted(mixed, tmp_path):
@@ -187,12 +187,18 @@ def test_delay_matches_sumos_tripinfo_and_counts_vehicles_never_inserted(mixed, 
             sim.step()
         pending = len(sim.api.simulation.getPendingVehicles())
         total, count = sim.delay()
+        totals = sim.trip_totals()
         now = sim.time()
     assert pending > 0
     finished_or_running, trips = _tripinfo_total(tripinfo)
     assert count == trips + pending
     # each never-inserted vehicle of the burst (scheduled at 0 s) adds `now` seconds
     assert total == pytest.approx(finished_or_running + pending * now, abs=0.01 * trips + 1e-6)
+    # travel and stopped time from the same records: SUMO's own tripinfo fields, unfinished included
+    for ours, field in (("travel_time", "duration"), ("waiting_time", "waitingTime")):
+        theirs, _ = _tripinfo_total(tripinfo, field)
+        assert totals[ours] == pytest.approx(theirs + pending * now, abs=0.01 * trips + 1), ours
+    assert totals["waiting_time"] > pending * now > 0  # the vehicles held at the red light waited
 
 
 def test_sumocfg_brings_its_routes_and_time_window(mixed, tmp_path, make_env):

@@ -16,7 +16,8 @@ import torch
 
 from marl_tsc.controllers.base import Controller, ControllerError
 from marl_tsc.dqn import QNetwork, select_actions
-from marl_tsc.learner import load_checkpoint, trained_env_options
+from marl_tsc.files import file_digest
+from marl_tsc.learner import load_checkpoint, trained_env_options, trained_run
 from marl_tsc.scenario import Scenario
 from marl_tsc.topology import Network
 
@@ -27,11 +28,15 @@ class DQNController(Controller):
     Args:
         checkpoint: path of the ``.pt`` checkpoint.
         epsilon: exploration rate while evaluating (0: greedy, the default).
+        force: run on a network other than the one the model was trained on (a generalisation
+            study); without it, that is a :class:`ControllerError`.
     """
 
     name = "dqn"
 
-    def __init__(self, checkpoint: str | Path | None = None, epsilon: float = 0.0) -> None:
+    def __init__(
+        self, checkpoint: str | Path | None = None, epsilon: float = 0.0, force: bool = False
+    ) -> None:
         if checkpoint is None:
             raise ControllerError(
                 "controller 'dqn' needs a checkpoint (e.g. --set dqn.checkpoint='\"m.pt\"')"
@@ -47,6 +52,9 @@ class DQNController(Controller):
         self.q.eval()
         self.epsilon = epsilon
         self.trained_options = trained_env_options(state)
+        self.trained_on = state.get("extra", {}).get("identity", {}).get("network")  # net file digest
+        self.trained_net = trained_run(state).get("net")
+        self.force = bool(force)
 
     @classmethod
     def from_network(cls, q: torch.nn.Module, obs_scale: float = 1.0, epsilon: float = 0.0) -> DQNController:
@@ -59,7 +67,7 @@ class DQNController(Controller):
         controller.obs_dim = getattr(q, "obs_dim", linears[0].in_features)
         controller.n_actions = getattr(q, "n_actions", linears[-1].out_features)
         controller.q, controller.epsilon = q, epsilon
-        controller.trained_options = {}
+        controller.trained_options, controller.trained_on, controller.force = {}, None, False
         return controller
 
     def env_options(self, scenario: Scenario, network: Network, options: dict[str, Any]) -> dict[str, Any]:
@@ -80,6 +88,14 @@ class DQNController(Controller):
         return dict(self.trained_options)
 
     def check(self, env: Any) -> None:
+        """ControllerError when the env's network is not the model's (unless ``force``) or its
+        observations and actions have another size."""
+        if self.trained_on and not self.force and file_digest(env.network.path) != self.trained_on:
+            raise ControllerError(
+                f"checkpoint {self.checkpoint} was trained on {self.trained_net}; this env runs "
+                f"{env.network.path}, another network: evaluate it there with force=True "
+                "(evaluate --force), as a generalisation study"
+            )
         agent = env.possible_agents[0]
         obs_dim = env.observation_space(agent).shape[0]
         n_actions = env.action_space(agent).n

@@ -52,6 +52,11 @@ from marl_tsc.signal import (
 from marl_tsc.topology import Network, SignalJunction
 
 RING = ("NS_left", "NS_through", "EW_left", "EW_through")
+RINGS = {
+    "paired": RING,  # opposing approaches together: the usual dual ring, leading lefts
+    "split": ("N_all", "E_all", "S_all", "W_all"),  # one approach at a time: fits asymmetric demand
+}
+"""Phase sequences of the SUMO-program baselines on the paper's layout (option ``ring``)."""
 SATURATION_FLOW = 0.5  # vehicles per second per lane (1800 veh/h)
 PROGRAM_ID = "marl_tsc"
 
@@ -60,25 +65,27 @@ def _cache_dir() -> Path:
     return Path(os.environ.get("MARL_TSC_CACHE", Path.home() / ".cache" / "marl_tsc")) / "programs"
 
 
-def ring_phases(junction: SignalJunction) -> tuple[Phase, ...]:
-    """The four phases of :data:`RING` for ``junction``; ControllerError if it lacks them."""
+def ring_phases(junction: SignalJunction, ring: str = "paired") -> tuple[Phase, ...]:
+    """The four phases of ``RINGS[ring]`` for ``junction``; ControllerError if it lacks them."""
+    if ring not in RINGS:
+        raise ControllerError(f"unknown ring {ring!r}; expected one of {list(RINGS)}")
     try:
         by_name = {p.name: p for p in paper_phases(junction)}
     except PhaseLayoutError as err:
         raise ControllerError(f"SUMO-program baselines need the paper's 8-phase layout: {err}") from err
-    return tuple(by_name[name] for name in RING)
+    return tuple(by_name[name] for name in RINGS[ring])
 
 
-def cycle_phases(junction: SignalJunction) -> tuple[Phase, ...]:
-    """The phases a SUMO-program baseline cycles through: :data:`RING` on the paper's layout, the
-    junction's own program greens elsewhere."""
-    return ring_phases(junction) if is_paper_layout(junction) else program_phases(junction)
+def cycle_phases(junction: SignalJunction, ring: str = "paired") -> tuple[Phase, ...]:
+    """The phases a SUMO-program baseline cycles through: ``RINGS[ring]`` on the paper's layout,
+    the junction's own program greens elsewhere."""
+    return ring_phases(junction, ring) if is_paper_layout(junction) else program_phases(junction)
 
 
-def programmable(network: Network) -> list[str]:
+def programmable(network: Network, ring: str = "paired") -> list[str]:
     """The lights a baseline program drives: those with two or more phases to cycle through (the
     env's agents under its default phases); the rest keep their own program."""
-    return [tls for tls, junction in network.junctions.items() if len(cycle_phases(junction)) >= 2]
+    return [tls for tls, junction in network.junctions.items() if len(cycle_phases(junction, ring)) >= 2]
 
 
 def write_program(
@@ -88,6 +95,7 @@ def write_program(
     yellow: int,
     params: dict[str, str],
     offsets: dict[str, float] | None = None,
+    ring: str = "paired",
 ) -> Path:
     """Write one ``<tlLogic>`` per junction into an additional file and return its path.
 
@@ -99,7 +107,7 @@ def write_program(
     root = ET.Element("additional")
     for tls, timings in greens.items():
         junction = network.junctions[tls]
-        phases = cycle_phases(junction)
+        phases = cycle_phases(junction, ring)
         logic = ET.SubElement(
             root,
             "tlLogic",
@@ -174,6 +182,8 @@ class FixedTime(HoldController):
         cycle_bounds: (shortest, longest) cycle in seconds.
         horizon: seconds of demand the rates are averaged over (P4's rates change in time; a
             fixed-time plan sees only their episode mean); None (default): the env's episode.
+        ring: the phase sequence on the paper's layout (:data:`RINGS`): ``"paired"`` (default)
+            or ``"split"`` (one approach at a time).
     """
 
     name = "fixed"
@@ -184,7 +194,11 @@ class FixedTime(HoldController):
         min_green: float = 5.0,
         cycle_bounds: tuple[float, float] = (30.0, 120.0),
         horizon: float | None = None,
+        ring: str = "paired",
     ) -> None:
+        if ring not in RINGS:
+            raise ControllerError(f"{self.name}: unknown ring {ring!r}; expected one of {list(RINGS)}")
+        self.ring = ring
         self.yellow = yellow
         self.min_green = min_green
         self.cycle_bounds = cycle_bounds
@@ -202,7 +216,7 @@ class FixedTime(HoldController):
         plans = {}
         for tls, junction in network.junctions.items():
             ratios = []
-            for phase in ring_phases(junction):
+            for phase in ring_phases(junction, self.ring):
                 lane_flow: dict[str, float] = {}
                 for index in phase.green:
                     lane = junction.links[index].from_lane
@@ -219,7 +233,7 @@ class FixedTime(HoldController):
         plans = self.plan(network, scenario.route_files, yellow, episode_length(scenario, options))
         greens = {tls: [(g, g, g) for g in plan["greens"]] for tls, plan in plans.items()}
         offsets = {tls: plan.get("offset", 0.0) for tls, plan in plans.items()}
-        path = write_program(network, "static", greens, yellow, {}, offsets)
+        path = write_program(network, "static", greens, yellow, {}, offsets, self.ring)
         return {"sumo_program": PROGRAM_ID, "additional_files": (str(path),)}
 
 
@@ -239,6 +253,8 @@ class GreenWave(FixedTime):
 
     def env_options(self, scenario: Scenario, network: Network, options: dict[str, Any]) -> dict[str, Any]:
         odd = [tls for tls, j in network.junctions.items() if not is_paper_layout(j)]
+        if self.ring != "paired":
+            raise ControllerError("green_wave times the paired ring's EW_through; give ring='paired'")
         if odd:
             raise ControllerError(
                 f"green_wave needs the paper's junction layout everywhere; {odd} lack it (use fixed)"
@@ -278,7 +294,12 @@ def _position_and_speed(network: Network, tls: str) -> tuple[float, float, float
 class _Adaptive(HoldController):
     kind = ""
 
-    def __init__(self, yellow: int | None = None, min_green: float = 5.0, max_green: float = 60.0) -> None:
+    def __init__(
+        self, yellow: int | None = None, min_green: float = 5.0, max_green: float = 60.0, ring: str = "paired"
+    ) -> None:
+        if ring not in RINGS:
+            raise ControllerError(f"{self.name}: unknown ring {ring!r}; expected one of {list(RINGS)}")
+        self.ring = ring
         if not 0 < min_green <= max_green:
             raise ControllerError(
                 f"{self.name}: need 0 < min_green <= max_green, got {min_green}, {max_green}"
@@ -293,8 +314,10 @@ class _Adaptive(HoldController):
     def env_options(self, scenario: Scenario, network: Network, options: dict[str, Any]) -> dict[str, Any]:
         del scenario
         timing = (self.min_green, self.min_green, self.max_green)
-        greens = {tls: [timing] * len(cycle_phases(network.junctions[tls])) for tls in programmable(network)}
-        path = write_program(network, self.kind, greens, env_yellow(self.yellow, options), self.params())
+        lights = programmable(network, self.ring)
+        greens = {tls: [timing] * len(cycle_phases(network.junctions[tls], self.ring)) for tls in lights}
+        yellow = env_yellow(self.yellow, options)
+        path = write_program(network, self.kind, greens, yellow, self.params(), ring=self.ring)
         return {"sumo_program": PROGRAM_ID, "additional_files": (str(path),)}
 
 
@@ -307,6 +330,7 @@ class Actuated(_Adaptive):
         detector_gap: loop distance from the stop line, in seconds of travel at the speed limit.
         passing_time: seconds a vehicle needs from the loop to the stop line (SUMO's default).
         yellow, min_green, max_green: seconds (yellow None: the env's).
+        ring: the phase sequence on the paper's layout (:data:`RINGS`).
     """
 
     name = "actuated"
@@ -320,8 +344,9 @@ class Actuated(_Adaptive):
         yellow: int | None = None,
         min_green: float = 5.0,
         max_green: float = 60.0,
+        ring: str = "paired",
     ) -> None:
-        super().__init__(yellow, min_green, max_green)
+        super().__init__(yellow, min_green, max_green, ring)
         self.max_gap, self.detector_gap, self.passing_time = max_gap, detector_gap, passing_time
 
     def params(self) -> dict[str, str]:
@@ -340,6 +365,7 @@ class DelayBased(_Adaptive):
             than this many seconds of time loss (paper: 1 s). SUMO reads the key ``minTimeloss``.
         detector_range: metres upstream of the stop line that are watched.
         yellow, min_green, max_green: seconds (yellow None: the env's).
+        ring: the phase sequence on the paper's layout (:data:`RINGS`).
     """
 
     name = "delay_based"
@@ -352,8 +378,9 @@ class DelayBased(_Adaptive):
         yellow: int | None = None,
         min_green: float = 5.0,
         max_green: float = 60.0,
+        ring: str = "paired",
     ) -> None:
-        super().__init__(yellow, min_green, max_green)
+        super().__init__(yellow, min_green, max_green, ring)
         self.min_time_loss, self.detector_range = min_time_loss, detector_range
 
     def params(self) -> dict[str, str]:

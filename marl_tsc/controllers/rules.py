@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from marl_tsc.controllers.base import Controller
+from marl_tsc.controllers.base import Controller, ControllerError
 
 
 def _choose(scores: np.ndarray, current: int) -> int:
@@ -47,18 +47,48 @@ class _PhaseScorer(Controller):
 class MaxPressure(_PhaseScorer):
     """Max-pressure (Varaiya 2013): pick the phase with the largest pressure.
 
-    Pressure of a phase = sum over its green links of (vehicles on the link's incoming lane -
-    vehicles on its outgoing lane). Vehicle counts on 150 m lanes stand in for queue lengths.
-    Decisions every delta seconds with the same yellow as the learning agent.
+    Pressure of a phase, by ``weighting``:
+
+    - ``"link"`` (default): sum over its green links of (vehicles on the link's incoming lane -
+      vehicles on its outgoing lane); a lane shared by two green movements (through + right)
+      counts twice, which favours phases that serve shared lanes over left-turn phases;
+    - ``"movement"``: the same per movement, with each incoming lane's vehicles split evenly
+      over the movements that leave it (each incoming lane counts once in all);
+    - ``"lane"``: per green incoming lane, its vehicles minus the mean over its green movements'
+      outgoing lanes.
+
+    Vehicle counts on 150 m lanes stand in for queue lengths. Decisions every delta seconds
+    with the same yellow as the learning agent.
     """
 
     name = "max_pressure"
+    WEIGHTINGS = ("link", "movement", "lane")
+
+    def __init__(self, weighting: str = "link") -> None:
+        if weighting not in self.WEIGHTINGS:
+            raise ControllerError(
+                f"max_pressure: unknown weighting {weighting!r}; expected one of {list(self.WEIGHTINGS)}"
+            )
+        self.weighting = weighting
 
     def _fill(self, row: np.ndarray, green: frozenset[int], junction: Any, position: dict) -> None:
+        leaving: dict[str, int] = {}
+        for link in junction.links:
+            leaving[link.from_lane] = leaving.get(link.from_lane, 0) + 1
+        served: dict[str, list[str]] = {}
         for index in green:
             link = junction.links[index]
-            row[position[link.from_lane]] += 1.0
-            row[position[link.to_lane]] -= 1.0
+            served.setdefault(link.from_lane, []).append(link.to_lane)
+        for lane, targets in served.items():
+            if self.weighting == "link":
+                inflow, outflow = float(len(targets)), 1.0
+            elif self.weighting == "movement":
+                inflow, outflow = len(targets) / leaving[lane], 1.0
+            else:
+                inflow, outflow = 1.0, 1.0 / len(targets)
+            row[position[lane]] += inflow
+            for target in targets:
+                row[position[target]] -= outflow
 
     def _values(self) -> np.ndarray:
         return self.env.reading.vehicles.astype(float)

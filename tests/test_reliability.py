@@ -1,0 +1,141 @@
+"""Faults and bad input: a run never continues or scores the wrong model, arguments fail before
+work, interrupted files recover (docs/reliability.md lists every trial)."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+import torch
+
+from marl_tsc import evaluate as evaluate_cli
+from marl_tsc import replicate
+from marl_tsc import run as run_cli
+from marl_tsc.dqn import DQNConfig
+from marl_tsc.files import atomic_write
+from marl_tsc.learner import previous_checkpoint
+from marl_tsc.training import TrainConfig, train
+
+TINY = ["--runs", "1", "--horizon", "60", "--workers", "1", "--no-progress"]
+
+
+def _run(out, *args):
+    return run_cli.main(["--episodes", "1", *TINY, "--out", str(out), *args])
+
+
+@pytest.mark.parametrize(
+    ("first", "second", "named"),
+    [
+        (["--net", "arterial1"], ["--net", "single"], "network: arterial1 -> single"),
+        (
+            ["--net", "single", "--demand", "P1"],
+            ["--net", "single", "--demand", "P2"],
+            "demand: 'P1' -> 'P2'",
+        ),
+        (["--net", "single"], ["--net", "single", "--horizon", "120"], "episode_seconds: 60 -> 120"),
+    ],
+)
+def test_resuming_another_run_is_refused_naming_what_differs(tmp_path, capsys, first, second, named):
+    assert _run(tmp_path, *first) == 0
+    log = (tmp_path / "training.csv").read_text()
+    capsys.readouterr()
+    assert _run(tmp_path, *second, "--episodes", "2") == 2
+    err = capsys.readouterr().err
+    assert "holds a model of another run" in err and named in err and "choose another --out" in err
+    assert (tmp_path / "training.csv").read_text() == log  # nothing mixed in
+
+
+def test_a_model_of_another_network_is_evaluated_only_with_force(tmp_path, capsys):
+    assert _run(tmp_path / "grid", "--net", "grid2x2") == 0
+    model = f'"{tmp_path / "grid" / "model.pt"}"'
+    args = ["--net", "single", "--demand", "P1", "--controllers", "dqn", "--set", f"dqn.checkpoint={model}",
+            "--runs", "1", "--horizon", "60", "--workers", "1", "--no-progress"]  # fmt: skip
+    capsys.readouterr()
+    assert evaluate_cli.main([*args, "--out", str(tmp_path / "e1")]) == 2
+    assert "was trained on grid2x2" in capsys.readouterr().err
+    assert not (tmp_path / "e1" / "episodes.csv").exists()  # refused before any episode
+    assert evaluate_cli.main([*args, "--out", str(tmp_path / "e2"), "--force"]) == 0
+    assert "Generalisation: dqn may run on a network" in (tmp_path / "e2" / "report.md").read_text()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--runs", "0"], "--runs must be an int >= 1, got 0"),
+        (["--episodes", "0"], "--episodes must be an int >= 1, got 0"),
+        (["--episodes", "-1"], "--episodes must be an int >= 1, got -1"),
+    ],
+)
+def test_run_checks_its_counts_before_training(tmp_path, capsys, args, message):
+    assert run_cli.main(["--net", "single", "--out", str(tmp_path), "--no-progress", *args]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "model.pt").exists()  # nothing trained
+
+
+def test_replicate_refuses_zero_episodes_instead_of_the_presets(tmp_path, capsys):
+    assert replicate.main(["--quick", "--out", str(tmp_path), "--episodes", "0"]) == 2
+    assert "--episodes must be an int >= 1, got 0" in capsys.readouterr().err
+    assert not (tmp_path / "models").exists()
+
+
+def test_out_that_is_a_file_or_below_one_is_named(tmp_path, capsys):
+    afile = tmp_path / "a.txt"
+    afile.write_text("x")
+    assert _run(afile, "--net", "single") == 2
+    assert f"--out {afile} is a file" in capsys.readouterr().err
+    assert _run(afile / "sub", "--net", "single") == 2
+    assert f"lies below the file {afile}" in capsys.readouterr().err
+    assert evaluate_cli.main(["--runs", "1", "--out", str(afile / "eval"), "--no-progress"]) == 2
+    assert "lies below the file" in capsys.readouterr().err
+
+
+def test_an_evaluation_resumes_from_another_working_directory(tmp_path, monkeypatch):
+    assert _run(tmp_path / "m", "--net", "single") == 0
+    (tmp_path / "a").mkdir()
+    common = ["--net", "single", "--demand", "P1", "--controllers", "dqn", "max_pressure", "--runs", "2",
+              "--horizon", "60", "--workers", "1", "--no-progress"]  # fmt: skip
+    monkeypatch.chdir(tmp_path / "a")
+    assert evaluate_cli.main([*common, "--set", 'dqn.checkpoint="../m/model.pt"', "--out", "../eval"]) == 0
+    before = (tmp_path / "eval" / "episodes.csv").read_text()
+    monkeypatch.chdir(tmp_path)
+    assert evaluate_cli.main([*common, "--set", 'dqn.checkpoint="m/model.pt"', "--out", "eval"]) == 0
+    assert (tmp_path / "eval" / "episodes.csv").read_text() == before  # resumed: nothing re-run
+
+
+def _config(tmp_path, episodes):
+    dqn = DQNConfig(batch_size=8, buffer_size=64)
+    return TrainConfig(
+        episodes=episodes, env_options={"horizon": 60}, dqn=dqn, checkpoint=tmp_path / "model.pt", seed=1
+    )
+
+
+def test_an_unreadable_checkpoint_resumes_from_the_previous_one(tmp_path, capsys):
+    straight = train(_config(tmp_path / "straight", 3))
+    train(_config(tmp_path, 2))
+    assert previous_checkpoint(tmp_path / "model.pt").is_file()
+    (tmp_path / "model.pt").write_bytes(b"")  # a power loss before the data reached the disk
+    resumed = train(_config(tmp_path, 3))
+    assert "resuming from the previous checkpoint" in capsys.readouterr().err
+    assert resumed.episode == 3
+    for a, b in zip(straight.q.state_dict().values(), resumed.q.state_dict().values(), strict=True):
+        assert torch.equal(a, b)  # episode 2 trained again from episode 1: the same model
+
+
+def test_a_failed_write_leaves_the_target_and_no_temporary_file(tmp_path):
+    target = tmp_path / "model.pt"
+    target.write_text("old")
+
+    def broken(tmp):
+        tmp.write_text("half")
+        raise OSError("disk full")
+
+    with pytest.raises(OSError, match="disk full"):
+        atomic_write(target, broken)
+    assert target.read_text() == "old" and os.listdir(tmp_path) == ["model.pt"]
+
+
+def test_run_says_how_many_episodes_the_model_holds(tmp_path, capsys):
+    assert _run(tmp_path, "--net", "single", "--episodes", "3") == 0
+    capsys.readouterr()
+    assert _run(tmp_path, "--net", "single", "--episodes", "2") == 0
+    assert "3 training episodes" in capsys.readouterr().out
