@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -12,6 +13,7 @@ from marl_tsc.controllers import BASELINES, ControllerError, make_controller
 from marl_tsc.controllers.programs import RING, FixedTime, webster_splits
 from marl_tsc.episode import run_episode
 from marl_tsc.scenario import resolve
+from marl_tsc.signal import paper_phases
 from marl_tsc.sim import LaneReading, Simulation
 from marl_tsc.topology import read_network
 from tests.conftest import SINGLE
@@ -173,3 +175,33 @@ def test_random_controller_is_seeded(make_env):
         results.append(run_episode(env, controller, seed=seed))
     assert results[0] == results[1]
     assert results[0] != results[2]
+
+
+@pytest.mark.parametrize(("weighting", "expected"), [("link", 0), ("movement", 2), ("lane", 2)])
+def test_max_pressure_weighting_of_shared_lanes(make_env, weighting, expected):
+    """4 vehicles on each shared through+right lane (N, S) and 5 on each left lane: counted per
+    link, the shared lanes count twice (NS_through 16 > NS_left 10); per movement or per lane
+    each lane counts once (NS_through 8 < NS_left 10)."""
+    env = make_env()
+    controller = make_controller("max_pressure", weighting=weighting)
+    vehicles = _lane_vector(env, {"N-C_0": 4, "S-C_0": 4, "N-C_2": 5, "S-C_2": 5})
+    probe, infos = _probe(env, vehicles, vehicles, phase=1)
+    controller.reset(probe, 0)
+    assert controller.act({"C": None}, infos) == {"C": expected}
+    with pytest.raises(ControllerError, match="unknown weighting 'queue'"):
+        make_controller("max_pressure", weighting="queue")
+
+
+@pytest.mark.parametrize("name", ["fixed", "actuated", "delay_based"])
+def test_split_ring_serves_one_approach_at_a_time(name):
+    scenario = resolve("single", "P3")
+    network = read_network(scenario.net_file)
+    extra = make_controller(name, ring="split").env_options(scenario, network, {})
+    junction = network.junctions["C"]
+    by_name = {p.name: p.state(junction.n_links) for p in paper_phases(junction)}
+    text = Path(extra["additional_files"][0]).read_text()
+    greens = [by_name[n] for n in ("N_all", "E_all", "S_all", "W_all")]
+    assert all(f'state="{s}"' in text for s in greens)
+    assert f'state="{by_name["NS_through"]}"' not in text
+    with pytest.raises(ControllerError, match="unknown ring 'spiral'"):
+        make_controller(name, ring="spiral")
