@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import numbers
 import os
-import shutil
-import tempfile
-import time
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, ClassVar
@@ -16,7 +13,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from marl_tsc import scenario as scenarios
-from marl_tsc.display import ensure_display
+from marl_tsc.drawing import NetworkDrawing
 from marl_tsc.metrics import EpisodeMetrics
 from marl_tsc.observations import OBSERVATIONS
 from marl_tsc.rewards import REWARDS
@@ -177,9 +174,10 @@ class TrafficSignalEnv(ParallelEnv):
 
     ## Rendering
     ``render_mode="human"`` runs the same simulation in sumo-gui (through TraCI: libsumo has no
-    GUI) and shows it live; ``"rgb_array"`` does the same and ``render()`` returns the view at
-    the end of the last step, (height, width, 3) uint8, starting Xvfb when there is no display.
-    Both are slower than the default (None: libsumo, no GUI); the traffic is the same.
+    GUI) and shows it live (slower; the traffic is the same). ``"rgb_array"`` keeps libsumo and
+    ``render()`` returns the network at the end of the last step drawn from SUMO's geometry:
+    lanes, vehicles and every controlled link's signal, (height, width, 3) uint8, with no
+    display or X server (:mod:`marl_tsc.drawing`).
 
     ## Infos
     Every step, per agent: ``action_mask``, ``phase`` (index of the current green; -1 while a
@@ -226,8 +224,8 @@ class TrafficSignalEnv(ParallelEnv):
                 f"unsupported render_mode {render_mode!r}; supported: {self.metadata['render_modes']} or None"
             )
         self.render_mode = render_mode
-        self._frames: Path | None = None  # rgb_array: folder of sumo-gui screenshots
-        self._frame_count = 0
+        self._drawing: NetworkDrawing | None = None  # rgb_array: built at the first render()
+        self._view: tuple[np.ndarray, dict[str, str]] | None = None
         for name in ("sumo_args", "additional_files"):
             if isinstance(options.get(name), list):
                 options[name] = tuple(options[name])
@@ -289,10 +287,6 @@ class TrafficSignalEnv(ParallelEnv):
         """Start a new episode; returns (observations, infos)."""
         del options
         self._close_sim()
-        if self.render_mode == "rgb_array":
-            ensure_display()
-            if self._frames is None:
-                self._frames = Path(tempfile.mkdtemp(prefix="marl_tsc_frames_"))
         self.episode_seed = int(seed) if seed is not None else self._base_seed + self._resets
         self._resets += 1
         config = SimConfig(
@@ -305,7 +299,7 @@ class TrafficSignalEnv(ParallelEnv):
             queue_lanes=self._queue_lanes,
             time_to_teleport=self.options.time_to_teleport,
             extra_args=self.options.sumo_args,
-            gui=self.render_mode is not None,
+            gui=self.render_mode == "human",
             additional_files=(
                 *self.scenario.additional_files,
                 *(Path(f) for f in self.options.additional_files),
@@ -328,6 +322,7 @@ class TrafficSignalEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self._state = self._snapshot()
         observations = self._observations(self._state)
+        self._capture_view()
         return observations, self._infos()
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
@@ -366,6 +361,7 @@ class TrafficSignalEnv(ParallelEnv):
         terminations = {a: False for a in self.agents}
         truncations = {a: done for a in self.agents}
         infos = self._infos()
+        self._capture_view()
         if done:
             summary = self._summary()
             for info in infos.values():
@@ -377,31 +373,24 @@ class TrafficSignalEnv(ParallelEnv):
     def close(self) -> None:
         self._close_sim()
         self.agents = []
-        if self._frames is not None:
-            shutil.rmtree(self._frames, ignore_errors=True)
-            self._frames = None
 
     def render(self) -> np.ndarray | None:
         """``"human"``: sumo-gui shows the simulation live; returns None. ``"rgb_array"``: the
-        view at the end of the last step as an RGB array, shape (height, width, 3), uint8
-        (sumo-gui screenshots on a virtual display when there is no screen); None before the
-        first step."""
-        if self.render_mode != "rgb_array" or self._frame_count == 0:
+        network at the end of the last step (or at reset), drawn from SUMO's geometry with its
+        vehicles and signal states (:mod:`marl_tsc.drawing`), shape (height, width, 3), uint8;
+        no display is needed. None in other modes or before the first reset."""
+        if self.render_mode != "rgb_array" or self._view is None:
             return None
-        from matplotlib.image import imread
+        if self._drawing is None:
+            self._drawing = NetworkDrawing(self.network)
+        return self._drawing.frame(*self._view)
 
-        path = self._frames / f"frame{self._frame_count}.png"
-        deadline = time.monotonic() + 10.0
-        while True:  # sumo-gui writes the file from its drawing thread
-            try:
-                image = imread(path)
-                break
-            except (OSError, SyntaxError, ValueError):
-                if time.monotonic() > deadline:
-                    raise RuntimeError(f"sumo-gui wrote no frame {path} within 10 s") from None
-                time.sleep(0.02)
-        rgb = image[..., :3]
-        return (rgb * 255).round().astype(np.uint8) if rgb.dtype != np.uint8 else rgb
+    def _capture_view(self) -> None:
+        """rgb_array: keep what the frame shows (vehicle positions, signal states) before the
+        simulation closes; drawing waits for :meth:`render`."""
+        if self.render_mode == "rgb_array" and self._sim is not None:
+            states = {tls: self._sim.signal_state(tls) for tls in self.network.junctions}
+            self._view = (self._sim.vehicle_positions(), states)
 
     def state(self) -> np.ndarray:
         """Global state for centralised critics: halting vehicles on every watched lane (all
@@ -469,11 +458,7 @@ class TrafficSignalEnv(ParallelEnv):
         end = self._begin + self.horizon
         now = self._sim.time()
         steps = max(0, min(seconds, round(end - now)))
-        for second in range(steps):
-            if self.render_mode == "rgb_array" and second == steps - 1:
-                (self._frames / f"frame{self._frame_count}.png").unlink(missing_ok=True)  # keep one
-                self._frame_count += 1  # the step's last second carries the screenshot
-                self._sim.screenshot(self._frames / f"frame{self._frame_count}.png")
+        for _ in range(steps):
             self._metrics.add(self._sim.step())
         for machine, yellow in zip(self._machines.values(), in_yellow, strict=True):
             if not yellow:

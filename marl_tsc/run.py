@@ -28,7 +28,6 @@ from pathlib import Path
 from typing import Any
 
 from marl_tsc import scenario as scenarios
-from marl_tsc.display import DisplayError
 from marl_tsc.env import TrafficSignalEnv
 from marl_tsc.evaluation import EVALUATION_SEED
 from marl_tsc.executor import ExecutorError, add_arguments, check_count
@@ -196,7 +195,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.gui:
         try:
             watch(checkpoint=result["model"], seed=EVALUATION_SEED)
-        except (SimulationError, DisplayError) as err:
+        except SimulationError as err:
             print(f"error: {err}", file=sys.stderr)
             return 2
     print(

@@ -95,7 +95,7 @@ def gui_binary() -> Path:
     if not os.environ.get("DISPLAY"):
         raise SimulationError(
             "sumo-gui needs a display: set DISPLAY, or run headless under `xvfb-run -a ...` "
-            "(Debian/Ubuntu: apt-get install xvfb); render_mode='rgb_array' starts Xvfb itself"
+            "(Debian/Ubuntu: apt-get install xvfb); render_mode='rgb_array' draws frames with no display"
         )
     return Path(found)
 
@@ -336,6 +336,12 @@ class Simulation:
             raise SimulationError("screenshots need the sumo-gui simulation (SimConfig.gui=True)")
         width, height = self.config.window
         self._api().gui.screenshot("View #0", str(path), width, height)
+
+    def vehicle_positions(self) -> np.ndarray:
+        """(x, y) of every vehicle in the network now, shape (vehicles, 2), metres."""
+        vehicle = self._api().vehicle
+        positions = [vehicle.getPosition(v) for v in vehicle.getIDList()]
+        return np.array(positions, dtype=float).reshape(-1, 2)
 
     def signal_state(self, tls_id: str) -> str:
         """The signal state SUMO shows now at ``tls_id``."""

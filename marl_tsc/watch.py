@@ -5,8 +5,8 @@
     python -m marl_tsc.watch --checkpoint model.pt --frames clip/ --horizon 600     # PNGs, no screen
 
 A checkpoint brings the network, demand and env options it was trained with (override them with
-the flags). ``--frames DIR`` renders with ``render_mode="rgb_array"`` (Xvfb is started when
-there is no display) and writes one PNG per decision step, ``DIR/frame_00001.png`` ...; make a
+the flags). ``--frames DIR`` renders with ``render_mode="rgb_array"`` (drawn from SUMO's
+geometry: no display needed) and writes one PNG per decision step, ``DIR/frame_00001.png`` ...; make a
 clip with e.g. ``ffmpeg -framerate 5 -i DIR/frame_%05d.png clip.mp4``. The episode is the same
 as in the evaluation loop: same seed, same arrivals, same metrics.
 """
@@ -20,7 +20,6 @@ from pathlib import Path
 from typing import Any
 
 from marl_tsc.controllers import ControllerError, make_controller
-from marl_tsc.display import DisplayError
 from marl_tsc.env import TrafficSignalEnv
 from marl_tsc.episode import run_episode
 from marl_tsc.learner import load_checkpoint, trained_run
@@ -91,7 +90,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     options = {"horizon": args.horizon} if args.horizon else {}
     try:
         metrics = watch(args.net, args.demand, controller, args.checkpoint, args.seed, args.frames, options)
-    except (ValueError, TypeError, FileNotFoundError, ControllerError, SimulationError, DisplayError) as err:
+    except (ValueError, TypeError, FileNotFoundError, ControllerError, SimulationError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print({k: round(v, 2) for k, v in metrics.items()})

@@ -1,14 +1,9 @@
-"""Every command in the docs' `bash quick` and `python quick` blocks runs as written.
-
-A block marked `bash quick display` needs a display (or Xvfb to start one); on a machine with
-neither it is skipped, with the reason."""
+"""Every command in the docs' `bash quick` and `python quick` blocks runs as written."""
 
 from __future__ import annotations
 
-import os
 import re
 import shlex
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -17,15 +12,14 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
-BLOCK = re.compile(r"^```(bash|python) quick( display)?\n(.*?)^```", re.S | re.M)
+BLOCK = re.compile(r"^```(bash|python) quick\n(.*?)^```", re.S | re.M)
 
 
 def quick_blocks() -> list[tuple[str, str, str]]:
     found = []
     for page in DOCS:
         for k, match in enumerate(BLOCK.finditer(page.read_text(encoding="utf-8"))):
-            kind = match.group(1) + (match.group(2) or "")
-            found.append((f"{page.relative_to(ROOT)}#{k}", kind, match.group(3)))
+            found.append((f"{page.relative_to(ROOT)}#{k}", match.group(1), match.group(2)))
     return found
 
 
@@ -35,9 +29,6 @@ def test_the_docs_have_quick_blocks():
 
 @pytest.mark.parametrize(("where", "kind", "code"), quick_blocks(), ids=[b[0] for b in quick_blocks()])
 def test_quick_block_runs(where, kind, code):
-    if kind.endswith(" display") and not (os.environ.get("DISPLAY") or shutil.which("Xvfb")):
-        pytest.skip(f"{where} records frames: it needs a display or Xvfb (apt-get install xvfb)")
-    kind = kind.removesuffix(" display")
     if kind == "python":
         command = [sys.executable, "-c", code]
     else:

@@ -1,9 +1,7 @@
-"""Rendering: sumo-gui through TraCI gives the same episode as libsumo; headless frames."""
+"""Rendering: rgb_array frames drawn with no display from the same libsumo episode; sumo-gui
+for human mode says what it needs."""
 
 from __future__ import annotations
-
-import os
-import shutil
 
 import numpy as np
 import pytest
@@ -11,9 +9,6 @@ import pytest
 from marl_tsc.env import TrafficSignalEnv
 from marl_tsc.run import main as run_main
 from marl_tsc.sim import SimulationError
-
-HEADLESS_OK = bool(os.environ.get("DISPLAY")) or shutil.which("Xvfb") is not None
-needs_display = pytest.mark.skipif(not HEADLESS_OK, reason="no DISPLAY and no Xvfb")
 
 ACTIONS = [1, 1, 0, 2, 3, 3, 0]
 
@@ -35,12 +30,12 @@ def _episode(render_mode):
         env.close()
 
 
-@needs_display
-def test_rgb_array_frames_change_and_the_traffic_equals_the_fast_path():
+def test_rgb_array_frames_change_and_the_traffic_equals_the_fast_path(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)  # no X server is used
     _, fast, none_frames = _episode(None)
     assert all(f is None for f in none_frames)
-    _, gui, frames = _episode("rgb_array")
-    assert [o.tolist() for o in gui] == [o.tolist() for o in fast]  # same simulation through TraCI
+    _, drawn, frames = _episode("rgb_array")
+    assert [o.tolist() for o in drawn] == [o.tolist() for o in fast]  # the same simulation
     assert len(frames) == 6 and all(f.dtype == np.uint8 and f.ndim == 3 and f.shape[2] == 3 for f in frames)
     assert all(f.std() > 0 for f in frames)  # not blank
     assert any(not np.array_equal(frames[0], f) for f in frames[1:])  # vehicles move
@@ -66,3 +61,22 @@ def test_run_gui_without_a_display_fails_before_training(monkeypatch, capsys, tm
     assert run_main(["--net", "single", "--gui", "--out", str(tmp_path)]) == 2
     assert "sumo-gui needs a display" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
+
+
+def test_frames_show_vehicles_and_signal_states(monkeypatch):
+    """A frame is drawn from the simulation: more vehicles, more vehicle-blue pixels; the
+    signal marks show the lights' states (green pixels while a phase is green)."""
+    monkeypatch.delenv("DISPLAY", raising=False)
+    env = TrafficSignalEnv(net="single", demand="P1", horizon=300, render_mode="rgb_array")
+    env.reset(seed=1)
+    blue = lambda f: int(((f[..., 2] > 120) & (f[..., 0] < 60)).sum())  # noqa: E731
+    green = lambda f: int(((f[..., 1] > 150) & (f[..., 0] < 40) & (f[..., 2] < 40)).sum())  # noqa: E731
+    first = env.render()
+    for _ in range(10):
+        env.step({"C": 0})  # NS_through green throughout: E-W traffic queues
+    later = env.render()
+    env.close()
+    assert first.shape == (640, 640, 3) and first.dtype == np.uint8
+    red = lambda f: int(((f[..., 0] > 180) & (f[..., 1] < 40) & (f[..., 2] < 40)).sum())  # noqa: E731
+    assert blue(later) > blue(first)  # vehicles entered and queued
+    assert green(later) > 0 and red(later) > 0  # NS green, EW red
