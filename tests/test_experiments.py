@@ -136,3 +136,19 @@ def test_every_committed_sweep_and_preset_loads():
     assert all(
         load_sweep(ROOT / "experiments" / "sweeps" / name).env == {"observation": "queue"} for name in pinned
     )
+
+
+def test_baseline_tuning_and_the_tuned_comparison_run_tiny(tmp_path):
+    from marl_tsc import replicate
+
+    assert replicate.main(["--quick", "--seeds", "0", "--out", str(tmp_path / "rep"), "--no-progress"]) == 0
+    stdout = _run(
+        "experiments/tune_baselines.py", "--out", str(tmp_path / "tune"), "--runs", "1", "--patterns", "P1",
+        "--only", "max_pressure", "lqf",
+    )  # fmt: skip
+    assert "| P1 | max_pressure |" in stdout and (tmp_path / "tune" / "tuned.json").exists()
+    stdout = _run(
+        "experiments/tuned_comparison.py", "--replication", str(tmp_path / "rep"), "--tuned",
+        str(tmp_path / "tune" / "tuned.json"), "--runs", "1", "--out", str(tmp_path / "cmp"),
+    )  # fmt: skip
+    assert "| P1 | max_pressure_tuned | waiting_time | " in stdout
