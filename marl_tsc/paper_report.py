@@ -8,7 +8,7 @@ from __future__ import annotations
 import csv
 import json
 import platform
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from generators.netconvert import sumo_version
@@ -77,7 +77,6 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         "",
     ]
     cells = {(r["train"], r["test"]): r for r in results["table4"]}
-    header = ["train \\ test", *TEST_PATTERNS]
     spread = (
         f"mean over the {len(seeds)} training seeds of each model's mean over {runs} runs, best and "
         "worst seed in brackets"
@@ -91,24 +90,12 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         "",
         "**Ours**",
         "",
-        markdown_table(
-            header, [[t, *(_cell(cells[(t, d)], many) for d in TEST_PATTERNS)] for t in TRAIN_PATTERNS]
-        ),
+        _train_test_table(lambda t, d: _cell(cells[(t, d)], many)),
         "",
         "**Paper**",
         "",
-        markdown_table(
-            header,
-            [
-                [
-                    t,
-                    *(
-                        f"{c['paper_avg_queue']:.2f} / {c['paper_avg_wait']:.2f}"
-                        for c in (cells[(t, d)] for d in TEST_PATTERNS)
-                    ),
-                ]
-                for t in TRAIN_PATTERNS
-            ],
+        _train_test_table(
+            lambda t, d: f"{cells[(t, d)]['paper_avg_queue']:.2f} / {cells[(t, d)]['paper_avg_wait']:.2f}"
         ),
     ]
     gridlocked = [
@@ -200,21 +187,8 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         "",
     ]
     gen = {(r["train"], r["test"]): r for r in results["generalisation"]}
-    lines.append(
-        markdown_table(
-            header,
-            [
-                [
-                    t,
-                    *(
-                        f"{g['better']}/{g['seeds']} ({g['worse']} worse), {_pct(g, 'avg_queue')}"
-                        for g in (gen[(t, d)] for d in TEST_PATTERNS)
-                    ),
-                ]
-                for t in TRAIN_PATTERNS
-            ],
-        )
-    )
+    verdict = lambda g: f"{g['better']}/{g['seeds']} ({g['worse']} worse), {_pct(g, 'avg_queue')}"  # noqa: E731
+    lines.append(_train_test_table(lambda t, d: verdict(gen[(t, d)])))
     everywhere = [
         p
         for p in TEST_PATTERNS
@@ -254,6 +228,13 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _train_test_table(cell: Callable[[str, str], str]) -> str:
+    """Markdown table: a row per training pattern, a column per test pattern, ``cell(train, test)``."""
+    return markdown_table(
+        ["train \\ test", *TEST_PATTERNS], [[t, *(cell(t, d) for d in TEST_PATTERNS)] for t in TRAIN_PATTERNS]
+    )
 
 
 def _training_row(pattern: str, seed: int, log: list[dict]) -> list:

@@ -40,8 +40,9 @@ from marl_tsc.sim import SimulationError, gui_binary
 from marl_tsc.tables import summary_table
 from marl_tsc.watch import watch
 
-BASELINES = ("max_pressure", "fixed", "green_wave", "actuated", "delay_based")
-"""the baselines ``run`` compares with (green_wave only on networks of the paper's junctions)"""
+COMPARED_WITH = ("max_pressure", "fixed", "green_wave", "actuated", "delay_based")
+"""the baselines ``run`` compares its model with (green_wave only on networks of the paper's junctions);
+the registry's full list is :data:`marl_tsc.controllers.BASELINES`"""
 MODEL = "dqn"  # the trained model's label in the tables
 
 
@@ -78,7 +79,7 @@ def run(
     out = output_folder(out or Path("results") / "run" / f"{label}__{seed}")
     paper_layout = all(is_paper_layout(j) for j in probe.network.junctions.values())
     baselines = [
-        b for b in BASELINES if b != "green_wave" or (len(probe.possible_agents) > 1 and paper_layout)
+        b for b in COMPARED_WITH if b != "green_wave" or (len(probe.possible_agents) > 1 and paper_layout)
     ]
     demands = [demand] if scenarios.is_named(net) else (routes or None)
     config = training_config(

@@ -38,6 +38,7 @@ from typing import Any
 
 from marl_tsc.controllers.base import ControllerError, HoldController
 from marl_tsc.env import DEFAULT_HORIZON, EnvOptions, episode_length
+from marl_tsc.files import atomic_write
 from marl_tsc.routes import link_rates
 from marl_tsc.scenario import Scenario
 from marl_tsc.signal import (
@@ -126,13 +127,9 @@ def write_program(
                 ET.SubElement(logic, "phase", {"duration": str(yellow), "state": state})
     ET.indent(root, space="    ")
     data = ET.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
-    folder = _cache_dir()
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{kind}-{hashlib.sha256(data).hexdigest()[:16]}.add.xml"
+    path = _cache_dir() / f"{kind}-{hashlib.sha256(data).hexdigest()[:16]}.add.xml"
     if not path.exists():
-        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
+        atomic_write(path, lambda tmp: tmp.write_bytes(data))
     return path
 
 
