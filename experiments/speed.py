@@ -16,7 +16,10 @@ is the env's own overhead, env / raw is what the issue's ratio asks for.
 (d) ``sumo_rl`` (with ``--sumo-rl``, when the ``sumo-rl`` package is installed): sumo-rl's
 ``SumoEnvironment`` in its native multi-agent API on libsumo (``LIBSUMO_AS_TRACI=1``), uniformly
 random actions, the same files, seed, horizon, decision interval and yellow time, its default
-observation, reward and info. A ``.sumocfg`` network runs from its own begin time. Reports simulated
+observation, reward and info, constructed outside the timer; its ``num_seconds`` is a duration after
+``begin_time``. Every mode's simulated seconds are read from its own clock and asserted equal (within
+one decision step). ``--same-traffic``: the lights run the network's own programs in both envs.
+A ``.sumocfg`` network runs from its own begin time. Reports simulated
 seconds per wall second, decisions per second (agent decisions), both ratios, and the peak
 resident memory of the process; the median over repeats with min and max. Writes ``speed.csv``
 and ``speed.md``.
@@ -56,6 +59,8 @@ def measure(task: dict) -> dict:
         _libsumo()
     demand = "P1" if is_named(task["net"]) else None
     timing = {"delta": task["delta"], "yellow": task["yellow"], "phases": task["phases"]}
+    if task.get("same_traffic"):
+        timing["sumo_program"] = "network"  # the network's own programs run the lights: same traffic
     env = TrafficSignalEnv(net=task["net"], demand=demand, horizon=task["horizon"], **timing)
     begin = env.scenario.begin
     files = env.scenario.net_file, env.scenario.route_files
@@ -69,17 +74,18 @@ def measure(task: dict) -> dict:
             for _ in range(task["horizon"]):
                 step()
     elif task["mode"] == "sumo_rl":
-        start = time.perf_counter()
-        peer = SumoEnvironment(
+        peer = SumoEnvironment(  # constructed outside the timer, as the env is
             net_file=str(files[0]),
             route_file=",".join(str(f) for f in files[1]),
             begin_time=int(begin),
-            num_seconds=int(begin) + task["horizon"],
+            num_seconds=task["horizon"],  # sumo-rl: a duration after begin_time
             delta_time=task["delta"],
             yellow_time=task["yellow"],
             sumo_seed=task["seed"],
             sumo_warnings=False,
+            fixed_ts=bool(task.get("same_traffic")),
         )
+        start = time.perf_counter()
         peer.reset()
         rng = np.random.default_rng(task["seed"])
         done = False
@@ -88,7 +94,10 @@ def measure(task: dict) -> dict:
             _, _, dones, _ = peer.step(actions)
             decisions += len(actions)
             done = dones["__all__"]
+        simulated = peer.sim_step - begin
+        wall = time.perf_counter() - start
         peer.close()
+        start = time.perf_counter() - wall
     elif task["mode"] == "replay":
         changes: dict[int, list] = {}
         for t, tls, state in json.loads(log.read_text()):
@@ -115,17 +124,26 @@ def measure(task: dict) -> dict:
             actions = {a: int(rng.choice(np.flatnonzero(infos[a]["action_mask"]))) for a in env.agents}
             _, _, _, _, infos = env.step(actions)
             decisions += len(actions)
+        simulated = next(iter(infos.values()))["time"] - begin
         wall = time.perf_counter() - start
         log.parent.mkdir(parents=True, exist_ok=True)
         log.write_text(json.dumps(shown))
         start = time.perf_counter() - wall
     wall = time.perf_counter() - start
+    if task["mode"] in ("raw", "replay"):
+        simulated = task["horizon"]  # stepped exactly that many 1-s steps
+    # like for like: every mode must have simulated the same seconds (sumo-rl ends within a step)
+    if abs(simulated - task["horizon"]) > task["delta"]:
+        raise AssertionError(
+            f"{task['mode']} on {task['net']} simulated {simulated} s, not {task['horizon']} s"
+        )
     peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return {
         **task,
         "agents": len(env.possible_agents),
         "wall_s": wall,
-        "sim_s_per_s": task["horizon"] / wall,
+        "simulated_s": simulated,
+        "sim_s_per_s": simulated / wall,
         "decisions_per_s": decisions / wall,
         "peak_mib": peak_mib,
     }
@@ -148,6 +166,12 @@ def main(argv: list[str] | None = None) -> int:
         "--phases", default="auto", help="env action sets: auto, paper, program (sumo-rl uses the program's)"
     )
     parser.add_argument("--sumo-rl", action="store_true", help="also time sumo-rl's env (if installed)")
+    parser.add_argument(
+        "--same-traffic",
+        action="store_true",
+        help="both envs run the network's own programs (marl_tsc sumo_program='network', sumo-rl "
+        "fixed_ts=True), so the traffic does not depend on random phases",
+    )
     args = parser.parse_args(argv)
     modes = ("raw", "env", "replay") + (("sumo_rl",) if args.sumo_rl else ())
     tasks = [
@@ -160,6 +184,7 @@ def main(argv: list[str] | None = None) -> int:
             "delta": args.delta,
             "yellow": args.yellow,
             "phases": args.phases,
+            "same_traffic": args.same_traffic,
             "out": str(args.out),
         }
         for net in args.nets
@@ -173,8 +198,12 @@ def main(argv: list[str] | None = None) -> int:
     lines = [
         "| network | agents | raw sim-s/s | replay sim-s/s | env sim-s/s | env / raw | env / replay "
         "| decisions/s | peak MiB (env) |"
-        + (" sumo-rl sim-s/s | env speed-up over sumo-rl |" if args.sumo_rl else ""),
-        "|---|---|---|---|---|---|---|---|---|" + ("---|---|" if args.sumo_rl else ""),
+        + (
+            " sumo-rl sim-s/s | sumo-rl decisions/s | env speed-up over sumo-rl (sim-s/s) |"
+            if args.sumo_rl
+            else ""
+        ),
+        "|---|---|---|---|---|---|---|---|---|" + ("---|---|---|" if args.sumo_rl else ""),
     ]
     for net in args.nets:
         raw = [r for r in rows if r["net"] == net and r["mode"] == "raw"]
@@ -194,10 +223,12 @@ def main(argv: list[str] | None = None) -> int:
         )
         if args.sumo_rl:
             peer = [r for r in rows if r["net"] == net and r["mode"] == "sumo_rl"]
-            speedup = [p["wall_s"] / e["wall_s"] for e, p in zip(env, peer, strict=True)]
-            line += f" {spread([p['sim_s_per_s'] for p in peer])} | {spread(speedup, '.2f')} |"
+            speedup = [e["sim_s_per_s"] / p["sim_s_per_s"] for e, p in zip(env, peer, strict=True)]
+            rates = [spread([p[k] for p in peer]) for k in ("sim_s_per_s", "decisions_per_s")]
+            line += f" {rates[0]} | {rates[1]} | {spread(speedup, '.2f')} |"
         lines.append(line)
-    text = "\n".join(lines) + "\n\nMedian [min, max] over repeats.\n"
+    traffic = "the network's own programs (same traffic)" if args.same_traffic else "random phases"
+    text = "\n".join(lines) + f"\n\nMedian [min, max] over repeats; lights: {traffic}.\n"
     write_text(args.out / "speed.md", text)
     print(text)
     return 0
