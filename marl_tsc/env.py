@@ -186,7 +186,8 @@ class TrafficSignalEnv(ParallelEnv):
     ## Arguments
     - ``net``: ``"single"`` (the paper intersection), a generated name (``"mixed"``,
       ``"arterial5"``, ``"grid3x3"``), or a path to a ``.sumocfg`` or a ``.net.xml``.
-    - ``demand``: ``"P1"``..``"P4"`` for named networks (Table III); None for files.
+    - ``demand``: ``"P1"``..``"P4"`` for named networks (Table III; default P1); leave it None
+      for a ``.sumocfg`` (its own routes) or a ``.net.xml`` with ``route_files``.
     - ``seed``: SUMO seed of the first episode; ``reset(seed=s)`` sets it for that episode, and
       ``reset()`` without a seed uses ``seed + number of earlier resets``.
     - ``route_files``: route files for a network given as a path.
@@ -208,7 +209,7 @@ class TrafficSignalEnv(ParallelEnv):
     def __init__(
         self,
         net: str | os.PathLike = "single",
-        demand: str | None = "P1",
+        demand: str | None = None,
         seed: int = 0,
         route_files: list[str | os.PathLike] | None = None,
         render_mode: str | None = None,
@@ -522,7 +523,7 @@ def _queue_groups(network: Any, layout: AgentLayout) -> tuple[tuple[str, ...], t
 
 
 def parallel_env(
-    net: str | os.PathLike = "single", demand: str | None = "P1", seed: int = 0, **options: Any
+    net: str | os.PathLike = "single", demand: str | None = None, seed: int = 0, **options: Any
 ) -> TrafficSignalEnv:
     """Create the environment: ``marl_tsc.parallel_env(net="single", demand="P1", seed=0)``.
 

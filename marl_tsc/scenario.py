@@ -27,6 +27,7 @@ from marl_tsc.files import package_data
 from marl_tsc.topology import Network, NetworkFileError
 
 PATTERNS = ("P1", "P2", "P3", "P4")
+DEFAULT_PATTERN = "P1"
 NAMED_DEMANDS = {"single": PATTERNS}  # shipped in networks/
 
 
@@ -163,6 +164,8 @@ def resolve(
     if not isinstance(net, (str, os.PathLike)):
         raise TypeError(f"net must be a network name or a path, got {type(net).__name__}")
     routes = tuple(Path(p) for p in route_files) if route_files else ()
+    if demand is None and is_named(net):
+        demand = DEFAULT_PATTERN  # a named network's default demand; a file brings its own
     if str(net) in NAMED_DEMANDS:
         name = str(net)
         if not routes:

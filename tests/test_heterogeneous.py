@@ -237,6 +237,16 @@ def test_bad_sumocfg_is_named(tmp_path, text, message):
         resolve(str(cfg))
 
 
+def test_a_sumocfg_needs_no_demand_argument(mixed, tmp_path):
+    cfg = tmp_path / "m.sumocfg"
+    cfg.write_text(
+        f'<configuration><input><net-file value="{mixed[0]}"/><route-files value="{mixed[1]}"/>'
+        "</input></configuration>"
+    )
+    env = TrafficSignalEnv(net=str(cfg))  # its own routes, no demand=None needed
+    assert env.scenario.route_files == (Path(mixed[1]),) and env.scenario.name == "m"
+
+
 def test_a_sumocfg_refuses_a_pattern_demand(mixed, tmp_path):
     cfg = tmp_path / "m.sumocfg"
     cfg.write_text(
