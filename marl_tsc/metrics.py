@@ -22,15 +22,16 @@ Definitions (per episode; "incoming lanes" are the incoming lanes of all control
 
 Halting means speed <= 0.1 m/s (SUMO's halting threshold), the paper's queue definition.
 
-Which numbers are independent: ``avg_queue`` and ``avg_wait`` are one measurement (halting
-vehicle-seconds on incoming lanes, divided once by lane-seconds and once by vehicles entered,
-which common random numbers keep nearly equal across controllers): a claim on both is one claim.
-``delay`` and ``travel_time`` differ by each trip's free-flow time, the same for every controller
-on the same arrivals: one claim too. ``waiting_time`` (stopped time per vehicle, from SUMO's
-per-vehicle records, over every scheduled vehicle) is a second family of trip-record metrics, and
-it counts vehicles that never reached an incoming lane (queued at the network's entries), which
-``avg_queue`` cannot see. A claim names which of the three families it rests on:
-lane queue (``avg_queue``), trip delay (``delay``), stopped time (``waiting_time``).
+Which numbers are independent: ``avg_queue``, ``avg_wait`` and ``waiting_time`` are one
+measurement, stopped time: halting vehicle-seconds, counted per lane (divided by lane-seconds, or
+by vehicles entered, which common random numbers keep nearly equal across controllers) or per
+vehicle from SUMO's trip records (measured on the paper intersection: improvements over every
+baseline agree to 0.1 percentage point between ``avg_queue`` and ``waiting_time``).
+``waiting_time`` still matters where vehicles wait at a network's entries, which no lane count
+sees. ``delay``, ``travel_time`` and ``time_loss`` are the second family, time lost against free
+flow (slowing as well as stopping; ``delay`` and ``travel_time`` differ by each trip's free-flow
+time, the same for every controller on the same arrivals). A claim names the families it rests
+on: stopped time (``avg_queue``) and time loss (``delay``); two metrics of one family count once.
 """
 
 from __future__ import annotations
