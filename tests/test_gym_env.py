@@ -1,0 +1,53 @@
+"""The Gymnasium single-agent view: Gymnasium's env checker, and Stable-Baselines3 training on
+it (the sb3 extra) with its episode statistics intact."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import marl_tsc
+
+
+def test_the_single_agent_view_passes_gymnasiums_checker_and_equals_the_parallel_env():
+    env = marl_tsc.gym_env(net="single", demand="P1", horizon=120)
+    check_env(env, skip_render_check=True)
+    obs, info = env.reset(seed=3)
+    env.close()  # one libsumo simulation per process: close before the other one starts
+    parallel = marl_tsc.parallel_env(net="single", demand="P1", horizon=120)
+    observations, _ = parallel.reset(seed=3)
+    parallel.close()
+    assert obs.tolist() == observations["C"].tolist() and info["action_mask"].sum() == 8
+
+
+def test_the_last_info_holds_metrics_not_episode():
+    env = marl_tsc.gym_env(net="single", horizon=60)
+    env.reset(seed=0)
+    truncated = False
+    while not truncated:
+        _, reward, terminated, truncated, info = env.step(0)
+        assert not terminated and isinstance(reward, float)
+    env.close()
+    assert "episode" not in info and info["metrics"]["seconds"] == 60
+
+
+def test_a_network_of_several_junctions_is_refused():
+    with pytest.raises(
+        ValueError, match=r"gym_env needs a scenario with one controlled junction; grid2x2/P1 has 4"
+    ):
+        marl_tsc.gym_env(net="grid2x2")
+
+
+@pytest.mark.parametrize("algorithm", ["DQN", "PPO"])
+def test_stable_baselines3_trains_on_the_paper_intersection(algorithm):
+    sb3 = pytest.importorskip("stable_baselines3", reason="the sb3 extra is not installed")
+    env = marl_tsc.gym_env(net="single", demand="P1", horizon=120)
+    settings = {"DQN": {"learning_starts": 10, "buffer_size": 500}, "PPO": {"n_steps": 32, "batch_size": 16}}
+    model = getattr(sb3, algorithm)("MlpPolicy", env, seed=0, device="cpu", **settings[algorithm])
+    model.learn(total_timesteps=64)
+    episodes = list(model.ep_info_buffer)  # SB3's Monitor wrote {"r", "l", "t"}: no clash with ours
+    assert episodes and all({"r", "l", "t"} <= set(e) and e["l"] >= 1 for e in episodes)
+    action, _ = model.predict(np.zeros(12, np.float32), deterministic=True)
+    assert env.action_space.contains(int(action))
+    env.close()
