@@ -140,6 +140,14 @@ def test_ray_pool_runs_retries_and_reports(ray_instance, tmp_path):
     assert "failure 2" in outcomes["c"].error
 
 
+def test_a_ray_task_whose_worker_dies_is_retried_on_a_fresh_worker_then_reported(ray_instance, tmp_path):
+    tasks = [(str(tmp_path / "once"), 1), (str(tmp_path / "always"), 9), (str(tmp_path / "never"), 0)]
+    outcomes = {Path(o.task[0]).name: o for o in make_executor("ray", retries=1).run(dies, tasks)}
+    assert outcomes["once"].result == 1 and outcomes["never"].result == 0
+    assert "WorkerCrashedError" in outcomes["always"].error
+    assert (tmp_path / "once").read_text() == "2" and (tmp_path / "always").read_text() == "2"  # 1 + retries
+
+
 def test_sweep_on_ray_matches_the_local_pool(ray_instance, tmp_path):
     import torch
 
