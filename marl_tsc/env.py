@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numbers
 import os
+import time
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, ClassVar
@@ -14,7 +15,7 @@ from pettingzoo import ParallelEnv
 
 from marl_tsc import scenario as scenarios
 from marl_tsc.drawing import NetworkDrawing
-from marl_tsc.metrics import EpisodeMetrics
+from marl_tsc.metrics import EpisodeMetrics, EpisodeStatistics
 from marl_tsc.observations import OBSERVATIONS
 from marl_tsc.rewards import REWARDS
 from marl_tsc.signal import NETWORK_PROGRAM, PHASE_MODES, PhaseLayoutError, PhaseMachine, junction_phases
@@ -170,7 +171,9 @@ class TrafficSignalEnv(ParallelEnv):
     window, or 1800 s) (the last step is cut short
     to end exactly at the horizon). ``terminations`` are always False: the time limit is not a
     state of the traffic, so learners should bootstrap through it. At the end every agent's info
-    holds ``"episode"``: the metrics of :mod:`marl_tsc.metrics`, and the simulation is closed.
+    holds ``"metrics"``: the metrics of :mod:`marl_tsc.metrics`, and ``"episode"``: Gymnasium's
+    ``{"r": the agent's return, "l": decision steps, "t": wall seconds}`` (reading a metric from
+    ``"episode"`` still works, deprecated), and the simulation is closed.
 
     ## Rendering
     ``render_mode="human"`` runs the same simulation in sumo-gui (through TraCI: libsumo has no
@@ -319,6 +322,9 @@ class TrafficSignalEnv(ParallelEnv):
                 self._sim.set_program(agent, self.options.sumo_program)
         self._begin = self._sim.time()
         self._metrics = EpisodeMetrics(n_lanes=self.layout.n_incoming)
+        self._returns = dict.fromkeys(self.possible_agents, 0.0)  # per agent, for infos["episode"]
+        self._decisions = 0
+        self._started = time.perf_counter()
         self._reading = self._sim.read_lanes()
         self.agents = list(self.possible_agents)
         self._state = self._snapshot()
@@ -358,6 +364,9 @@ class TrafficSignalEnv(ParallelEnv):
         observations = self._observations(self._state)
         reward_values = self._reward(previous, self._state)
         rewards = {a: float(r) for a, r in zip(self.agents, reward_values, strict=True)}
+        self._decisions += 1
+        for agent, reward in rewards.items():
+            self._returns[agent] += reward
         done = self._sim.time() - self._begin >= self.horizon
         terminations = {a: False for a in self.agents}
         truncations = {a: done for a in self.agents}
@@ -365,8 +374,10 @@ class TrafficSignalEnv(ParallelEnv):
         self._capture_view()
         if done:
             summary = self._summary()
-            for info in infos.values():
-                info["episode"] = dict(summary)
+            wall = time.perf_counter() - self._started
+            for agent, info in infos.items():
+                info["metrics"] = dict(summary)
+                info["episode"] = EpisodeStatistics(self._returns[agent], self._decisions, wall, summary)
             self._close_sim()
             self.agents = []
         return observations, rewards, terminations, truncations, infos

@@ -28,4 +28,4 @@ def run_episode(
         observations, _, _, _, infos = env.step(controller.act(observations, infos))
         if on_step is not None:
             on_step(env, infos)
-    return next(iter(infos.values()))["episode"]
+    return next(iter(infos.values()))["metrics"]

@@ -36,6 +36,7 @@ on: stopped time (``avg_queue``) and time loss (``delay``); two metrics of one f
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 from marl_tsc.sim import StepCounts
@@ -105,3 +106,28 @@ policy on its intersection."""
 def gridlocked(avg_queue: float) -> bool:
     """Whether a mean queue (veh/lane) means gridlock (:data:`GRIDLOCK_QUEUE`)."""
     return avg_queue > GRIDLOCK_QUEUE
+
+
+class EpisodeStatistics(dict):
+    """``infos[agent]["episode"]`` at the end of an episode: Gymnasium's convention
+    (``RecordEpisodeStatistics``, Stable-Baselines3's monitors) ``{"r": return, "l": decision
+    steps, "t": wall seconds}``, so wrappers that read it work.
+
+    Deprecated: marl_tsc's metrics used to live under ``"episode"``; they are now under
+    ``infos[agent]["metrics"]``. Reading a metric from here (``info["episode"]["avg_queue"]``)
+    still works, with a DeprecationWarning, until the next minor version.
+    """
+
+    def __init__(self, r: float, l: int, t: float, metrics: dict[str, float]) -> None:  # noqa: E741
+        super().__init__(r=r, l=l, t=t)
+        self._metrics = metrics
+
+    def __missing__(self, key: str) -> float:
+        if key in self._metrics:
+            warnings.warn(
+                f"infos[agent]['episode'][{key!r}] is deprecated: read infos[agent]['metrics'][{key!r}]",
+                DeprecationWarning,
+                stacklevel=2,
+            )
+            return self._metrics[key]
+        raise KeyError(key)

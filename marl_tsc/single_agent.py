@@ -69,8 +69,7 @@ class SingleJunctionEnv(gymnasium.Env):
 
     def _info(self, infos: dict[str, dict]) -> dict:
         info = dict(infos[self.agent])
-        if "episode" in info:
-            info["metrics"] = info.pop("episode")
+        info.pop("episode", None)  # wrappers (SB3's Monitor, RecordEpisodeStatistics) write their own
         return info
 
     def render(self) -> np.ndarray | None:

@@ -310,7 +310,7 @@ def run_training(
         for k, infos in ended:
             episode = running.pop(k)
             learner.episode += 1
-            finished(_log_row(learner, episode, next(iter(infos.values()))["episode"]))
+            finished(_log_row(learner, episode, next(iter(infos.values()))["metrics"]))
             start(k)
 
 

@@ -87,7 +87,7 @@ def test_time_to_teleport_takes_effect(make_env):
         env.reset(seed=0)
         while env.agents:  # one phase forever: the other approaches stand still
             _, _, _, _, infos = env.step({"C": 0})
-        return infos["C"]["episode"]["teleports"]
+        return infos["C"]["metrics"]["teleports"]
 
     assert teleports(-1) == 0 and teleports(30) > 0
 

@@ -117,7 +117,7 @@ def _episode(env, seed, actions):
         obs, _, _, truncated, infos = env.step({"C": action})
         trace.append(obs["C"].copy())
         if truncated["C"]:
-            return np.array(trace), infos["C"]["episode"]
+            return np.array(trace), infos["C"]["metrics"]
     raise AssertionError("episode did not end")
 
 
@@ -140,7 +140,7 @@ def test_episode_ends_by_truncation_at_the_horizon_with_metrics(make_env):
         steps += 1
         assert not terminations["C"]
     assert truncations["C"]
-    metrics = infos["C"]["episode"]
+    metrics = infos["C"]["metrics"]
     assert metrics["seconds"] == 95.0
     assert metrics["departed"] > 0 and metrics["throughput"] > 0
     assert metrics["teleports"] == 0.0 and metrics["collisions"] == 0.0
@@ -153,3 +153,19 @@ def test_reset_without_seed_advances_the_seed(make_env):
     first = env.episode_seed
     env.reset()
     assert (first, env.episode_seed) == (7, 8)
+
+
+def test_episode_info_follows_gymnasiums_convention_and_the_old_keys_warn(make_env):
+    env = make_env(horizon=60)
+    env.reset(seed=0)
+    total = 0.0
+    while env.agents:
+        _, rewards, _, _, infos = env.step({"C": 0})
+        total += rewards["C"]
+    episode, metrics = infos["C"]["episode"], infos["C"]["metrics"]
+    assert set(episode) == {"r", "l", "t"} and episode["r"] == pytest.approx(total) and episode["l"] == 6
+    assert episode["t"] > 0 and metrics["seconds"] == 60
+    with pytest.warns(DeprecationWarning, match=r"read infos\[agent\]\['metrics'\]\['avg_queue'\]"):
+        assert episode["avg_queue"] == metrics["avg_queue"]
+    with pytest.raises(KeyError):
+        episode["no_such_metric"]

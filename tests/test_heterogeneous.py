@@ -213,7 +213,7 @@ def test_sumocfg_brings_its_routes_and_time_window(mixed, tmp_path, make_env):
     assert infos["J0_0"]["time"] == 100.0
     while env.agents:
         _, _, _, _, infos = env.step(dict.fromkeys(env.agents, 0))
-    assert infos["J0_0"]["episode"]["seconds"] == 150.0
+    assert infos["J0_0"]["metrics"]["seconds"] == 150.0
     assert infos["J0_0"]["time"] == 250.0
 
 
@@ -269,7 +269,7 @@ def test_city_scenarios_run_with_their_own_phases(city):
         while env.agents:
             actions = {a: int(np.flatnonzero(infos[a]["action_mask"])[-1]) for a in env.agents}
             _, _, _, _, infos = env.step(actions)
-        assert infos[env.possible_agents[0]]["episode"]["departed"] > 0
+        assert infos[env.possible_agents[0]]["metrics"]["departed"] > 0
     finally:
         env.close()
 

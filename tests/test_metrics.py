@@ -29,7 +29,7 @@ def test_metrics_match_direct_per_second_queries(make_env, monkeypatch):
     while env.agents:
         _, _, _, _, infos = env.step({"C": (k // 3) % 8})
         k += 1
-    metrics = infos["C"]["episode"]
+    metrics = infos["C"]["metrics"]
     assert seen["seconds"] == 600
     assert metrics["avg_queue"] == pytest.approx(seen["halting"] / (600 * 12))
     assert metrics["avg_wait"] == pytest.approx(seen["halting"] / seen["departed"])
