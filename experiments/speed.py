@@ -59,6 +59,7 @@ def measure(task: dict) -> dict:
         _libsumo()
     demand = "P1" if is_named(task["net"]) else None
     timing = {"delta": task["delta"], "yellow": task["yellow"], "phases": task["phases"]}
+    timing["backend"] = task.get("backend", "libsumo")
     if task.get("same_traffic"):
         timing["sumo_program"] = "network"  # the network's own programs run the lights: same traffic
     env = TrafficSignalEnv(net=task["net"], demand=demand, horizon=task["horizon"], **timing)
@@ -166,6 +167,7 @@ def main(argv: list[str] | None = None) -> int:
         "--phases", default="auto", help="env action sets: auto, paper, program (sumo-rl uses the program's)"
     )
     parser.add_argument("--sumo-rl", action="store_true", help="also time sumo-rl's env (if installed)")
+    parser.add_argument("--backend", default="libsumo", help="the env's SUMO client: libsumo or traci")
     parser.add_argument(
         "--same-traffic",
         action="store_true",
@@ -185,6 +187,7 @@ def main(argv: list[str] | None = None) -> int:
             "yellow": args.yellow,
             "phases": args.phases,
             "same_traffic": args.same_traffic,
+            "backend": args.backend,
             "out": str(args.out),
         }
         for net in args.nets

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numbers
 import os
-import time
+import warnings
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, ClassVar
@@ -19,7 +19,7 @@ from marl_tsc.metrics import EpisodeMetrics, EpisodeStatistics
 from marl_tsc.observations import OBSERVATIONS
 from marl_tsc.rewards import REWARDS
 from marl_tsc.signal import NETWORK_PROGRAM, PHASE_MODES, PhaseLayoutError, PhaseMachine, junction_phases
-from marl_tsc.sim import LaneReading, SimConfig, Simulation
+from marl_tsc.sim import BACKENDS, LaneReading, SimConfig, Simulation, libsumo_busy
 from marl_tsc.state import AgentLayout, TrafficState
 from marl_tsc.topology import read_network
 
@@ -46,6 +46,10 @@ class EnvOptions:
             actuated and delay_based controllers run under the same loop; ``"network"``: each
             light's own program from the network file. None: the env's phases.
         additional_files: SUMO additional files (signal programs, detectors) to load.
+        backend: ``"libsumo"`` (in-process, the fast path; one simulation per process),
+            ``"traci"`` (SUMO in its own process: several envs in one process, slower), or
+            ``"auto"`` (default): libsumo, and TraCI, with a warning, when another env of this
+            process holds libsumo. The traffic is the same either way.
     """
 
     delta: int = 10
@@ -58,6 +62,7 @@ class EnvOptions:
     sumo_args: tuple[str, ...] = ()
     sumo_program: str | None = None
     additional_files: tuple[str, ...] = ()
+    backend: str = "auto"
 
     def __post_init__(self) -> None:
         for name in ("delta", "yellow", "horizon"):
@@ -89,6 +94,8 @@ class EnvOptions:
             raise TypeError(
                 f"option 'additional_files' must be a tuple of paths, got {self.additional_files!r}"
             )
+        if self.backend not in ("auto", *BACKENDS):
+            raise ValueError(f"unknown backend {self.backend!r}; expected 'auto' or one of {list(BACKENDS)}")
         if self.phases not in PHASE_MODES:
             raise ValueError(f"unknown phases {self.phases!r}; expected one of {list(PHASE_MODES)}")
         for name, registry in (("observation", OBSERVATIONS), ("reward", REWARDS)):
@@ -172,7 +179,7 @@ class TrafficSignalEnv(ParallelEnv):
     to end exactly at the horizon). ``terminations`` are always False: the time limit is not a
     state of the traffic, so learners should bootstrap through it. At the end every agent's info
     holds ``"metrics"``: the metrics of :mod:`marl_tsc.metrics`, and ``"episode"``: Gymnasium's
-    ``{"r": the agent's return, "l": decision steps, "t": wall seconds}`` (reading a metric from
+    ``{"r": the agent's return, "l": decision steps, "t": simulated seconds}`` (reading a metric from
     ``"episode"`` still works, deprecated), and the simulation is closed.
 
     ## Rendering
@@ -304,6 +311,7 @@ class TrafficSignalEnv(ParallelEnv):
             time_to_teleport=self.options.time_to_teleport,
             extra_args=self.options.sumo_args,
             gui=self.render_mode == "human",
+            backend=self._backend(),
             additional_files=(
                 *self.scenario.additional_files,
                 *(Path(f) for f in self.options.additional_files),
@@ -324,7 +332,6 @@ class TrafficSignalEnv(ParallelEnv):
         self._metrics = EpisodeMetrics(n_lanes=self.layout.n_incoming)
         self._returns = dict.fromkeys(self.possible_agents, 0.0)  # per agent, for infos["episode"]
         self._decisions = 0
-        self._started = time.perf_counter()
         self._reading = self._sim.read_lanes()
         self.agents = list(self.possible_agents)
         self._state = self._snapshot()
@@ -374,10 +381,11 @@ class TrafficSignalEnv(ParallelEnv):
         self._capture_view()
         if done:
             summary = self._summary()
-            wall = time.perf_counter() - self._started
             for agent, info in infos.items():
                 info["metrics"] = dict(summary)
-                info["episode"] = EpisodeStatistics(self._returns[agent], self._decisions, wall, summary)
+                info["episode"] = EpisodeStatistics(
+                    self._returns[agent], self._decisions, summary["seconds"], summary
+                )
             self._close_sim()
             self.agents = []
         return observations, rewards, terminations, truncations, infos
@@ -396,6 +404,19 @@ class TrafficSignalEnv(ParallelEnv):
         if self._drawing is None:
             self._drawing = NetworkDrawing(self.network)
         return self._drawing.frame(*self._view)
+
+    def _backend(self) -> str:
+        """The SUMO client of the next episode (option ``backend``)."""
+        if self.options.backend != "auto":
+            return self.options.backend
+        if libsumo_busy():
+            warnings.warn(
+                "another env of this process holds libsumo (one simulation per process): this one runs "
+                "SUMO through TraCI, slower; pass backend='traci' to choose it, or use separate processes",
+                stacklevel=3,
+            )
+            return "traci"
+        return "libsumo"
 
     def _capture_view(self) -> None:
         """rgb_array: keep what the frame shows (vehicle positions, signal states) before the

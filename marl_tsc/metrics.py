@@ -111,7 +111,8 @@ def gridlocked(avg_queue: float) -> bool:
 class EpisodeStatistics(dict):
     """``infos[agent]["episode"]`` at the end of an episode: Gymnasium's convention
     (``RecordEpisodeStatistics``, Stable-Baselines3's monitors) ``{"r": return, "l": decision
-    steps, "t": wall seconds}``, so wrappers that read it work.
+    steps, "t": seconds}``, so wrappers that read it work. ``t`` is the episode's simulated
+    seconds, not wall time as in those wrappers: infos stay the same for the same seed.
 
     Deprecated: marl_tsc's metrics used to live under ``"episode"``; they are now under
     ``infos[agent]["metrics"]``. Reading a metric from here (``info["episode"]["avg_queue"]``)

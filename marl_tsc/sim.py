@@ -21,6 +21,7 @@ import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 
@@ -101,6 +102,12 @@ def gui_binary() -> Path:
 
 
 _live: Simulation | None = None
+BACKENDS = ("libsumo", "traci")
+
+
+def libsumo_busy() -> bool:
+    """Whether a libsumo simulation is live in this process (a second one must use TraCI)."""
+    return _live is not None
 
 
 @dataclass(frozen=True)
@@ -159,6 +166,8 @@ class SimConfig:
         additional_files: ``.add.xml`` files (detectors, signal programs).
         extra_args: further SUMO command-line arguments, passed unchanged.
         gui: run in sumo-gui through TraCI (same simulation, for watching) instead of libsumo.
+        backend: ``"libsumo"`` (in-process, fast; one simulation per process) or ``"traci"``
+            (SUMO in its own process over a socket: several simulations per process, slower).
         window: sumo-gui window size in pixels (width, height).
     """
 
@@ -173,6 +182,7 @@ class SimConfig:
     additional_files: tuple[Path, ...] = ()
     extra_args: tuple[str, ...] = field(default=())
     gui: bool = False
+    backend: str = "libsumo"
     window: tuple[int, int] = (800, 600)
 
     def command(self) -> list[str]:
@@ -195,7 +205,8 @@ class SimConfig:
 
 
 class Simulation:
-    """One live libsumo simulation; use as a context manager so it is always closed.
+    """One live SUMO simulation, through libsumo (default) or TraCI; use as a context manager so
+    it is always closed.
 
     Args:
         config: files, seed and the lanes to read every step.
@@ -203,38 +214,54 @@ class Simulation:
 
     def __init__(self, config: SimConfig) -> None:
         self.config = config
-        self._sumo: ModuleType | None = None
+        self._sumo: Any = None  # the libsumo module, or a TraCI connection
+        self._errors: tuple[type[BaseException], ...] = (RuntimeError,)
 
     # -- lifecycle ---------------------------------------------------------------------------
     def start(self) -> Simulation:
         global _live
-        libsumo = _traci() if self.config.gui else _libsumo()
-        if _live is not None or (not self.config.gui and libsumo.simulation.isLoaded()):
+        if self.config.backend not in BACKENDS:
+            raise SimulationError(
+                f"unknown SUMO backend {self.config.backend!r}; expected one of {list(BACKENDS)}"
+            )
+        over_traci = self.config.gui or self.config.backend == "traci"
+        module = _traci() if over_traci else _libsumo()
+        if not over_traci and (_live is not None or module.simulation.isLoaded()):
             raise SimulationAlreadyRunning(
                 "a libsumo simulation is already running in this process; close it first "
-                "(libsumo holds one simulation per process: use separate processes for parallel runs)"
+                "(libsumo holds one simulation per process: use separate processes for parallel runs, "
+                "or backend='traci')"
             )
         for path in (self.config.net_file, *self.config.route_files, *self.config.additional_files):
             if not Path(path).is_file():
                 raise FileNotFoundError(f"SUMO input file not found: {path}")
         command = self.config.command()
+        if over_traci and not self.config.gui:
+            command = [str(sumo_home() / "bin" / "sumo"), *command[1:]]  # TraCI starts the binary
         if self.config.gui:
             width, height = self.config.window
             command = [str(gui_binary()), *command[1:], "--start", "--quit-on-end"]
             command += ["--window-size", f"{width},{height}", "--delay", "0"]
+        self._errors = (module.TraCIException, getattr(module, "FatalTraCIError", RuntimeError))
+        label = f"marl_tsc-{os.getpid()}-{id(self)}"
         try:
-            libsumo.start(command)
-        except (libsumo.TraCIException, getattr(libsumo, "FatalTraCIError", RuntimeError)) as err:
+            if over_traci:
+                module.start(command, label=label)
+            else:
+                module.start(command)
+        except self._errors as err:
             raise SimulationError(f"SUMO could not start with {' '.join(command)}: {err}") from err
-        _live = self
-        self._sumo = libsumo
+        api = module.getConnection(label) if over_traci else module
+        if not over_traci:
+            _live = self
+        self._sumo = api
         try:
             for edge in self.config.queue_edges:
-                libsumo.edge.subscribe(edge, (LAST_STEP_VEHICLE_HALTING_NUMBER,))
+                api.edge.subscribe(edge, (LAST_STEP_VEHICLE_HALTING_NUMBER,))
             for lane in self.config.queue_lanes:
-                libsumo.lane.subscribe(lane, (LAST_STEP_VEHICLE_HALTING_NUMBER,))
-            libsumo.simulation.subscribe(SIMULATION_VARIABLES)
-        except libsumo.TraCIException as err:
+                api.lane.subscribe(lane, (LAST_STEP_VEHICLE_HALTING_NUMBER,))
+            api.simulation.subscribe(SIMULATION_VARIABLES)
+        except self._errors as err:
             self.close()
             raise SimulationError(f"could not subscribe to the network's lanes: {err}") from err
         return self
@@ -245,7 +272,7 @@ class Simulation:
         if self._sumo is not None:
             try:
                 self._sumo.close()
-            except getattr(self._sumo, "FatalTraCIError", ()) as err:  # sumo-gui already closed
+            except self._errors[1:] as err:  # sumo-gui (or the TraCI server) already closed
                 del err
             finally:
                 self._sumo = None
@@ -262,7 +289,7 @@ class Simulation:
     def running(self) -> bool:
         return self._sumo is not None
 
-    def _api(self) -> ModuleType:
+    def _api(self) -> Any:
         if self._sumo is None:
             raise SimulationError("the simulation is not running: call start() first")
         return self._sumo
@@ -273,7 +300,7 @@ class Simulation:
         sumo = self._api()
         try:
             sumo.simulationStep()
-        except (sumo.TraCIException, getattr(sumo, "FatalTraCIError", RuntimeError)) as err:
+        except self._errors as err:
             hint = " (sumo-gui closed?)" if self.config.gui else ""
             raise SimulationError(f"SUMO failed during a step{hint}: {err}") from err
         return self.counts()
@@ -318,7 +345,7 @@ class Simulation:
         sumo = self._api()
         try:
             sumo.trafficlight.setRedYellowGreenState(tls_id, state)
-        except sumo.TraCIException as err:
+        except self._errors[0] as err:
             raise SimulationError(f"could not set signal {tls_id!r} to {state!r}: {err}") from err
 
     def set_program(self, tls_id: str, program_id: str) -> None:
@@ -327,7 +354,7 @@ class Simulation:
         sumo = self._api()
         try:
             sumo.trafficlight.setProgram(tls_id, program_id)
-        except sumo.TraCIException as err:
+        except self._errors[0] as err:
             raise SimulationError(f"traffic light {tls_id!r} has no program {program_id!r}: {err}") from err
 
     def screenshot(self, path: Path) -> None:

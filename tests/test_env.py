@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test
 
+import marl_tsc
 from marl_tsc.signal import transition_state
 from marl_tsc.sim import Simulation
 
@@ -164,8 +165,36 @@ def test_episode_info_follows_gymnasiums_convention_and_the_old_keys_warn(make_e
         total += rewards["C"]
     episode, metrics = infos["C"]["episode"], infos["C"]["metrics"]
     assert set(episode) == {"r", "l", "t"} and episode["r"] == pytest.approx(total) and episode["l"] == 6
-    assert episode["t"] > 0 and metrics["seconds"] == 60
+    assert episode["t"] == metrics["seconds"] == 60  # simulated, not wall, seconds: deterministic
     with pytest.warns(DeprecationWarning, match=r"read infos\[agent\]\['metrics'\]\['avg_queue'\]"):
         assert episode["avg_queue"] == metrics["avg_queue"]
     with pytest.raises(KeyError):
         episode["no_such_metric"]
+
+
+def test_traci_backend_gives_the_same_episode_and_a_second_env_falls_back_to_it():
+    """Two envs in one process: the second cannot have libsumo, so "auto" gives it TraCI (with a
+    warning); same seed and actions, same observations, rewards and metrics."""
+    first = marl_tsc.parallel_env(net="grid2x2", horizon=120)
+    second = marl_tsc.parallel_env(net="grid2x2", horizon=120)
+    try:
+        obs_a, _ = first.reset(seed=5)
+        with pytest.warns(UserWarning, match="runs SUMO through TraCI"):
+            obs_b, _ = second.reset(seed=5)
+        assert second.simulation.config.backend == "traci"
+        rng = np.random.default_rng(0)
+        while first.agents:
+            actions = {a: int(rng.integers(8)) for a in first.agents}
+            obs_a, rew_a, _, _, info_a = first.step(actions)
+            obs_b, rew_b, _, _, info_b = second.step(actions)
+            assert all(np.array_equal(obs_a[k], obs_b[k]) for k in obs_a) and rew_a == rew_b
+        assert info_a["J0_0"]["metrics"] == info_b["J0_0"]["metrics"]
+    finally:
+        first.close()
+        second.close()
+
+
+def test_pettingzoos_seed_test_passes_on_the_paper_intersection():
+    from pettingzoo.test import parallel_seed_test
+
+    parallel_seed_test(lambda: marl_tsc.parallel_env(net="single", horizon=60))  # two envs, one process
