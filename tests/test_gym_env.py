@@ -51,3 +51,30 @@ def test_stable_baselines3_trains_on_the_paper_intersection(algorithm):
     action, _ = model.predict(np.zeros(12, np.float32), deterministic=True)
     assert env.action_space.contains(int(action))
     env.close()
+
+
+@pytest.mark.parametrize("net", ["grid3x3", "mixed"])
+def test_parameter_shared_ppo_through_supersuit_with_invalid_actions_folded(net):
+    """SB3's PPO, one policy for every junction, through SuperSuit's vector env. On the
+    heterogeneous `mixed` network the T-junctions have 3 of 8 actions: the wrapper folds the
+    others onto valid ones, and the env (which raises on an invalid action) sees none."""
+    sb3 = pytest.importorskip("stable_baselines3", reason="the sb3 extra is not installed")
+    ss = pytest.importorskip("supersuit", reason="the sb3 extra is not installed")
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from marl_tsc.wrappers import FoldInvalidActions
+
+    FoldInvalidActions.folded_in_process = 0
+    env = FoldInvalidActions(marl_tsc.parallel_env(net=net, horizon=120))
+    vec = ss.concat_vec_envs_v1(
+        ss.pettingzoo_env_to_vec_env_v1(env), 1, num_cpus=0, base_class="stable_baselines3"
+    )
+    vec = VecMonitor(vec)
+    model = sb3.PPO("MlpPolicy", vec, n_steps=16, batch_size=16, device="cpu")
+    model.learn(total_timesteps=256)
+    vec.close()
+    assert len(model.ep_info_buffer) > 0  # episodes ended and were counted
+    if net == "mixed":
+        assert FoldInvalidActions.folded_in_process > 0  # padded actions were chosen, and folded
+    else:
+        assert FoldInvalidActions.folded_in_process == 0  # every junction has the paper's 8 phases

@@ -1,0 +1,52 @@
+"""Wrappers of the PettingZoo env for learners that cannot take action masks.
+
+:class:`FoldInvalidActions` lets a learner that ignores masks (Stable-Baselines3's PPO through
+SuperSuit, RLlib's default modules) drive a heterogeneous network, whose smaller junctions have
+fewer valid actions than the padded action space: an action the agent's mask forbids is folded
+onto a valid one, ``valid[action % len(valid)]``, so no invalid action reaches the env. The
+policy is not made mask-aware (its logits for padded actions alias real phases); a learner that
+takes masks (the shared DQN here, sb3-contrib's MaskablePPO) needs no wrapper.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from pettingzoo.utils import BaseParallelWrapper
+
+
+class FoldInvalidActions(BaseParallelWrapper):
+    """A ParallelEnv wrapper: invalid actions become valid ones (module docstring).
+
+    Attributes:
+        folded: actions this wrapper folded so far (all agents, all episodes).
+        folded_in_process: actions folded by every instance in this process (vector envs such
+            as SuperSuit's copy the env they are given).
+    """
+
+    folded_in_process = 0
+
+    def __init__(self, env: Any) -> None:
+        super().__init__(env)
+        self.folded = 0
+        self._masks: dict[str, np.ndarray] = {}
+
+    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        observations, infos = self.env.reset(seed=seed, options=options)
+        self._masks = {a: info["action_mask"] for a, info in infos.items()}
+        return observations, infos
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        valid_actions = {}
+        for agent, action in actions.items():
+            valid = np.flatnonzero(self._masks[agent])
+            action = int(action)
+            if not (0 <= action < len(self._masks[agent]) and self._masks[agent][action]):
+                action = int(valid[action % len(valid)])
+                self.folded += 1
+                FoldInvalidActions.folded_in_process += 1
+            valid_actions[agent] = action
+        observations, rewards, terminations, truncations, infos = self.env.step(valid_actions)
+        self._masks = {a: info["action_mask"] for a, info in infos.items()}
+        return observations, rewards, terminations, truncations, infos
