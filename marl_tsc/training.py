@@ -169,7 +169,7 @@ def run_identity(config: TrainConfig, env: TrafficSignalEnv) -> dict[str, Any]:
     window and episode length, every env option, the seed and the hyper-parameters. A resumed
     run must match it field by field (:func:`check_identity`)."""
     scenario = env.scenario
-    options = {name: getattr(env.options, name) for name in OPTION_NAMES}
+    options = {name: getattr(env.options, name) for name in OPTION_NAMES if name != "backend"}  # same traffic
     return {
         "net": str(config.net),
         "network": file_digest(scenario.net_file),
