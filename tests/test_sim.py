@@ -50,9 +50,14 @@ def test_second_simulation_in_a_process_is_refused(make_env):
     try:
         with pytest.raises(SimulationAlreadyRunning, match="one simulation per process"):
             Simulation(_config(1)).start()
-        env = make_env()
+        strict = make_env(backend="libsumo")
         with pytest.raises(SimulationAlreadyRunning):
-            env.reset()
+            strict.reset()
+        fallback = make_env(horizon=20)  # backend "auto": this env runs SUMO through TraCI instead
+        with pytest.warns(UserWarning, match="runs SUMO through TraCI"):
+            fallback.reset(seed=0)
+        assert fallback.simulation.config.backend == "traci"
+        fallback.close()
         first.step()  # the first simulation is untouched
         assert first.time() == 1.0
     finally:
