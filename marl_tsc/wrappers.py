@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 from pettingzoo.utils import BaseParallelWrapper
 
 
@@ -50,3 +51,39 @@ class FoldInvalidActions(BaseParallelWrapper):
         observations, rewards, terminations, truncations, infos = self.env.step(valid_actions)
         self._masks = {a: info["action_mask"] for a, info in infos.items()}
         return observations, rewards, terminations, truncations, infos
+
+
+class MaskInObservations(BaseParallelWrapper):
+    """A ParallelEnv wrapper for learners that read the mask from the observation (RLlib's
+    ``ActionMaskingTorchRLModule``): each agent's observation becomes
+    ``{"action_mask": float32 (n_actions,), "observations": the env's observation}``; the
+    spaces are ``Dict`` spaces built once (the same objects on every call)."""
+
+    def __init__(self, env: Any) -> None:
+        super().__init__(env)
+        self._spaces = {
+            agent: spaces.Dict(
+                {
+                    "action_mask": spaces.Box(0.0, 1.0, (env.action_space(agent).n,), np.float32),
+                    "observations": env.observation_space(agent),
+                }
+            )
+            for agent in env.possible_agents
+        }
+
+    def observation_space(self, agent: str) -> Any:
+        return self._spaces[agent]
+
+    def _with_masks(self, observations: dict, infos: dict) -> dict:
+        return {
+            a: {"action_mask": infos[a]["action_mask"].astype(np.float32), "observations": obs}
+            for a, obs in observations.items()
+        }
+
+    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        observations, infos = self.env.reset(seed=seed, options=options)
+        return self._with_masks(observations, infos), infos
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        observations, rewards, terminations, truncations, infos = self.env.step(actions)
+        return self._with_masks(observations, infos), rewards, terminations, truncations, infos
