@@ -20,7 +20,6 @@ processes (one libsumo simulation each) through :func:`marl_tsc.episode.run_epis
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import json
 import sys
@@ -38,7 +37,7 @@ from marl_tsc.env import TrafficSignalEnv
 from marl_tsc.episode import run_episode
 from marl_tsc.executor import Outcome, make_executor
 from marl_tsc.files import output_folder, write_csv, write_json, write_text
-from marl_tsc.learner import Learner, load_checkpoint, trained_env_options
+from marl_tsc.learner import Learner
 from marl_tsc.plots import box_plots
 from marl_tsc.seeds import EVALUATION_BASE, validation_seed
 from marl_tsc.stats import paired, summarize
@@ -105,25 +104,6 @@ def episode_task(task: EpisodeTask) -> dict[str, Any]:
     return {**row, **{m: metrics[m] for m in METRICS}, "wall_s": time.perf_counter() - start}
 
 
-def model_hash(options: dict[str, Any]) -> str:
-    """The identity of the model a controller's options name: SHA-256 (16 hex digits) of its
-    Q-network weights, network settings and trained env options; "" for no checkpoint. Two
-    checkpoints of one model hash alike wherever they were written."""
-    checkpoint = options.get("checkpoint")
-    if not checkpoint:
-        return ""
-    state = load_checkpoint(Path(checkpoint))
-    hasher = hashlib.sha256()
-    for key in sorted(state["q"]):
-        hasher.update(key.encode())
-        hasher.update(state["q"][key].numpy().tobytes())
-    config = {k: state["config"].get(k) for k in ("hidden", "dueling", "obs_scale")}
-    hasher.update(
-        json.dumps([config, state["shape"], trained_env_options(state)], sort_keys=True, default=str).encode()
-    )
-    return hasher.hexdigest()[:16]
-
-
 def plan(
     net: str,
     demands: Sequence[str] | None,
@@ -148,7 +128,7 @@ def plan(
     if unknown:
         raise ControllerError(f"unknown controller(s) {unknown}; expected some of {list(CONTROLLERS)}")
     built = {name: make_controller(name, **controller_options.get(name, {})) for name in controllers}
-    models = {name: model_hash(controller_options.get(name, {})) for name in controllers}
+    models = {name: getattr(controller, "model_id", "") for name, controller in built.items()}
     tasks = []
     for demand in scenarios.demands_of(net, demands):
         env_args = demand.env_kwargs(net)

@@ -27,6 +27,8 @@ loads one builds the env from ``extra["env"]`` (:func:`trained_env_options`).
 from __future__ import annotations
 
 import copy
+import hashlib
+import json
 import math
 import os
 import random
@@ -204,6 +206,20 @@ def trained_env_options(state: dict[str, Any]) -> dict[str, Any]:
         return dict(recorded)
     given = trained_run(state).get("env_options", {})
     return {k: v for k, v in given.items() if k in MODEL_OPTIONS}
+
+
+def model_identity(state: dict[str, Any]) -> str:
+    """The identity of a checkpoint's model: SHA-256 (16 hex digits) of its Q-network weights,
+    network settings and trained env options. Two checkpoints of one model hash alike wherever
+    they were written (evaluation rows are keyed by it)."""
+    hasher = hashlib.sha256()
+    for key in sorted(state["q"]):
+        hasher.update(key.encode())
+        hasher.update(state["q"][key].numpy().tobytes())
+    config = {k: state["config"].get(k) for k in ("hidden", "dueling", "obs_scale")}
+    identity = [config, state["shape"], trained_env_options(state)]
+    hasher.update(json.dumps(identity, sort_keys=True, default=str).encode())
+    return hasher.hexdigest()[:16]
 
 
 def best_checkpoint(checkpoint: Path) -> Path:

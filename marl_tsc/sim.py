@@ -226,7 +226,7 @@ class Simulation:
             )
         over_traci = self.config.gui or self.config.backend == "traci"
         module = _traci() if over_traci else _libsumo()
-        if not over_traci and (_live is not None or module.simulation.isLoaded()):
+        if not over_traci and (libsumo_busy() or module.simulation.isLoaded()):
             raise SimulationAlreadyRunning(
                 "a libsumo simulation is already running in this process; close it first "
                 "(libsumo holds one simulation per process: use separate processes for parallel runs, "

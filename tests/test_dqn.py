@@ -272,7 +272,7 @@ def test_a_checkpoint_evaluates_in_the_env_it_was_trained_in(tmp_path):
     )
     assert task.env_options["delta"] == 5 and task.env_options["observation"] == "queue_moving_phase"
     row = evaluation.episode_task(task)
-    assert row["throughput"] > 0 and row["model"] == evaluation.model_hash(options["dqn"])
+    assert row["throughput"] > 0 and row["model"] == DQNController(tmp_path / "m.pt").model_id != ""
     with pytest.raises(ValueError, match=r"delta=10 \(trained with delta=5\)"):
         evaluation.plan(
             "single", ["P1"], ["dqn"], runs=1, env_options={"delta": 10}, controller_options=options

@@ -17,6 +17,17 @@ def _make(config: dict):
     return ParallelPettingZooEnv(marl_tsc.parallel_env(**config))
 
 
+def _train_one_iteration(config) -> None:
+    """Build, train one iteration, stop; the one policy every junction shares was updated."""
+    algo = config.build_algo()
+    try:
+        result = algo.train()
+    finally:
+        algo.stop()
+    assert result["env_runners"]["num_env_steps_sampled_lifetime"] >= 200
+    assert "shared" in result["learners"]
+
+
 def test_rllib_ppo_trains_one_iteration_with_a_shared_policy(ray_instance):
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.tune.registry import register_env
@@ -29,13 +40,7 @@ def test_rllib_ppo_trains_one_iteration_with_a_shared_policy(ray_instance):
         .env_runners(num_env_runners=0)  # the env lives in this process: one libsumo simulation
         .training(train_batch_size=200, minibatch_size=50, num_epochs=1)
     )
-    algo = config.build_algo()
-    try:
-        result = algo.train()
-    finally:
-        algo.stop()
-    assert result["env_runners"]["num_env_steps_sampled_lifetime"] >= 200
-    assert "shared" in result["learners"]  # the one policy all four junctions share was updated
+    _train_one_iteration(config)
 
 
 def test_rllib_ppo_with_action_masks_on_the_heterogeneous_network(ray_instance):
@@ -72,10 +77,4 @@ def test_rllib_ppo_with_action_masks_on_the_heterogeneous_network(ray_instance):
         .env_runners(num_env_runners=0)
         .training(train_batch_size=200, minibatch_size=50, num_epochs=1)
     )
-    algo = config.build_algo()
-    try:
-        result = algo.train()
-    finally:
-        algo.stop()
-    assert result["env_runners"]["num_env_steps_sampled_lifetime"] >= 200
-    assert "shared" in result["learners"]
+    _train_one_iteration(config)

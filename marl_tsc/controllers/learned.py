@@ -17,7 +17,7 @@ import torch
 from marl_tsc.controllers.base import Controller, ControllerError
 from marl_tsc.dqn import QNetwork, select_actions
 from marl_tsc.files import file_digest
-from marl_tsc.learner import load_checkpoint, trained_env_options, trained_run
+from marl_tsc.learner import load_checkpoint, model_identity, trained_env_options, trained_run
 from marl_tsc.scenario import Scenario
 from marl_tsc.topology import Network
 
@@ -52,6 +52,7 @@ class DQNController(Controller):
         self.q.eval()
         self.epsilon = epsilon
         self.trained_options = trained_env_options(state)
+        self.model_id = model_identity(state)  # what evaluation rows are keyed by
         self.trained_on = state.get("extra", {}).get("identity", {}).get("network")  # net file digest
         self.trained_net = trained_run(state).get("net")
         self.force = bool(force)
@@ -68,6 +69,7 @@ class DQNController(Controller):
         controller.n_actions = getattr(q, "n_actions", linears[-1].out_features)
         controller.q, controller.epsilon = q, epsilon
         controller.trained_options, controller.trained_on, controller.force = {}, None, False
+        controller.model_id = ""
         return controller
 
     def env_options(self, scenario: Scenario, network: Network, options: dict[str, Any]) -> dict[str, Any]:
