@@ -13,7 +13,7 @@ $(VENV)/.installed: pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet "$(TORCH_SPEC)"
-	$(BIN)/python -m pip install --quiet -e ".[test,dev,ray,rllib,sb3]"
+	$(BIN)/python -m pip install --quiet -e ".[test,dev,ray,rllib,sb3,benchmarl]"
 	touch $@
 
 run: setup

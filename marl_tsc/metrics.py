@@ -97,6 +97,9 @@ class EpisodeMetrics:
         }
 
 
+METRIC_NAMES: tuple[str, ...] = tuple(EpisodeMetrics(n_lanes=1).summary(0.0))
+"""The names of the metrics above, in :meth:`EpisodeMetrics.summary`'s order."""
+
 GRIDLOCK_QUEUE = 2.0
 """veh/lane: a model (or run) whose mean ``avg_queue`` exceeds this counts as gridlocked; the
 paper's controllers stay below 1.5 on every pattern (Table IV), so 2 is well past any working

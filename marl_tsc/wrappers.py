@@ -6,6 +6,10 @@ fewer valid actions than the padded action space: an action the agent's mask for
 onto a valid one, ``valid[action % len(valid)]``, so no invalid action reaches the env. The
 policy is not made mask-aware (its logits for padded actions alias real phases); a learner that
 takes masks (the shared DQN here, sb3-contrib's MaskablePPO) needs no wrapper.
+
+:class:`MaskInObservations` moves each agent's mask into its observation (RLlib), and
+:class:`TensorInfos` gives every step's infos the same keys and fixed shapes (TorchRL, which
+stores infos as tensors).
 """
 
 from __future__ import annotations
@@ -15,6 +19,8 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 from pettingzoo.utils import BaseParallelWrapper
+
+from marl_tsc.metrics import METRIC_NAMES
 
 
 class FoldInvalidActions(BaseParallelWrapper):
@@ -87,3 +93,49 @@ class MaskInObservations(BaseParallelWrapper):
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         observations, rewards, terminations, truncations, infos = self.env.step(actions)
         return self._with_masks(observations, infos), rewards, terminations, truncations, infos
+
+
+class TensorInfos(BaseParallelWrapper):
+    """A ParallelEnv wrapper for learners that store infos as tensors of a fixed spec (TorchRL's
+    ``PettingZooWrapper``, which infers the spec from the reset infos and fails on the
+    episode-end dicts): every agent's info at every step, reset included, holds exactly
+
+    | key | dtype, shape | |
+    |---|---|---|
+    | ``action_mask`` | int8, (n_actions,) | as the env's |
+    | ``phase`` | float32, () | index of the current green, -1 while a SUMO program runs |
+    | ``time`` | float32, () | simulation seconds |
+    | ``episode_<metric>`` | float32, () | each metric of :mod:`marl_tsc.metrics`, NaN until the |
+    |  |  | episode's last step (``episode_delay``: s/veh) |
+
+    The metrics of the last finished episode are also kept in :attr:`last_metrics`.
+    """
+
+    def __init__(self, env: Any) -> None:
+        super().__init__(env)
+        self.last_metrics: dict[str, float] = {}
+
+    def _tensor_infos(self, infos: dict, metrics: dict[str, float] | None) -> dict:
+        episode = {
+            f"episode_{name}": np.float32(metrics[name] if metrics else np.nan) for name in METRIC_NAMES
+        }
+        return {
+            a: {
+                "action_mask": info["action_mask"],
+                "phase": np.float32(info["phase"]),
+                "time": np.float32(info["time"]),
+                **episode,
+            }
+            for a, info in infos.items()
+        }
+
+    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        observations, infos = self.env.reset(seed=seed, options=options)
+        return observations, self._tensor_infos(infos, None)
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        observations, rewards, terminations, truncations, infos = self.env.step(actions)
+        metrics = next((info["metrics"] for info in infos.values() if "metrics" in info), None)
+        if metrics is not None:
+            self.last_metrics = dict(metrics)
+        return observations, rewards, terminations, truncations, self._tensor_infos(infos, metrics)
