@@ -13,7 +13,8 @@ $(VENV)/.installed: pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet "$(TORCH_SPEC)"
-	$(BIN)/python -m pip install --quiet -e ".[test,dev,ray,rllib,sb3,benchmarl]"
+	# TORCH_SPEC again, so that no extra (BenchMARL pulls torchvision) upgrades torch to a CUDA build
+	$(BIN)/python -m pip install --quiet -e ".[test,dev,ray,rllib,sb3,benchmarl]" "$(TORCH_SPEC)"
 	touch $@
 
 run: setup

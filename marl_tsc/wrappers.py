@@ -7,13 +7,14 @@ onto a valid one, ``valid[action % len(valid)]``, so no invalid action reaches t
 policy is not made mask-aware (its logits for padded actions alias real phases); a learner that
 takes masks (the shared DQN here, sb3-contrib's MaskablePPO) needs no wrapper.
 
-:class:`MaskInObservations` moves each agent's mask into its observation (RLlib), and
+:class:`MaskInObservations` moves each agent's mask into its observation (RLlib),
 :class:`TensorInfos` gives every step's infos the same keys and fixed shapes (TorchRL, which
-stores infos as tensors).
+stores infos as tensors), and :class:`RecordEpisodes` writes episodes as videos from any loop.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -21,6 +22,7 @@ from gymnasium import spaces
 from pettingzoo.utils import BaseParallelWrapper
 
 from marl_tsc.metrics import METRIC_NAMES
+from marl_tsc.video import write_gif
 
 
 class FoldInvalidActions(BaseParallelWrapper):
@@ -139,3 +141,45 @@ class TensorInfos(BaseParallelWrapper):
         if metrics is not None:
             self.last_metrics = dict(metrics)
         return observations, rewards, terminations, truncations, self._tensor_infos(infos, metrics)
+
+
+class RecordEpisodes(BaseParallelWrapper):
+    """A ParallelEnv wrapper that writes every ``every``-th episode (the first included) to
+    ``folder/episode_{k:04d}.gif`` (k counts resets from 0): one frame at reset and one after
+    every step, from ``env.render()``, so the env needs ``render_mode="rgb_array"`` (headless;
+    :mod:`marl_tsc.drawing`). Works under any loop that drives a ParallelEnv (SuperSuit, RLlib,
+    TorchRL, your own); give each copy of a vector env its own folder.
+
+    Attributes:
+        written: the video files written so far.
+    """
+
+    def __init__(self, env: Any, folder: Path | str, every: int = 1, fps: float = 5.0) -> None:
+        if getattr(env, "render_mode", None) != "rgb_array":
+            raise ValueError(
+                f"RecordEpisodes needs an env made with render_mode='rgb_array'; got "
+                f"{getattr(env, 'render_mode', None)!r}"
+            )
+        if every < 1:
+            raise ValueError(f"RecordEpisodes: every must be >= 1 episode; got {every}")
+        super().__init__(env)
+        self.folder, self.every, self.fps = Path(folder), every, fps
+        self.written: list[Path] = []
+        self._episode = -1
+        self._frames: list[np.ndarray] | None = None
+
+    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        observations, infos = self.env.reset(seed=seed, options=options)
+        self._episode += 1
+        self._frames = [self.env.render()] if self._episode % self.every == 0 else None
+        return observations, infos
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        observations, rewards, terminations, truncations, infos = self.env.step(actions)
+        if self._frames is not None:
+            self._frames.append(self.env.render())
+            if all(terminations[a] or truncations[a] for a in terminations):
+                path = self.folder / f"episode_{self._episode:04d}.gif"
+                self.written.append(write_gif(path, self._frames, self.fps))
+                self._frames = None
+        return observations, rewards, terminations, truncations, infos

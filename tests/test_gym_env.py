@@ -78,3 +78,30 @@ def test_parameter_shared_ppo_through_supersuit_with_invalid_actions_folded(net)
         assert FoldInvalidActions.folded_in_process > 0  # padded actions were chosen, and folded
     else:
         assert FoldInvalidActions.folded_in_process == 0  # every junction has the paper's 8 phases
+
+
+def test_a_video_of_a_trained_sb3_policy_needs_no_display(tmp_path, monkeypatch):
+    sb3 = pytest.importorskip("stable_baselines3", reason="the sb3 extra is not installed")
+    from PIL import Image
+
+    from marl_tsc.video import write_gif
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    env = marl_tsc.gym_env(net="single", demand="P1", horizon=120)
+    model = sb3.PPO("MlpPolicy", env, n_steps=32, batch_size=16, seed=0, device="cpu").learn(64)
+    env.close()
+    show = marl_tsc.gym_env(net="single", demand="P1", horizon=60, render_mode="rgb_array")
+    observation, _ = show.reset(seed=7)
+    frames, done = [show.render()], False
+    while not done:
+        action, _ = model.predict(observation, deterministic=True)
+        observation, _, terminated, truncated, _ = show.step(int(action))
+        frames.append(show.render())
+        done = terminated or truncated
+    show.close()
+    path = write_gif(tmp_path / "ppo.gif", frames)
+    with Image.open(path) as gif:
+        assert gif.n_frames == len(frames) >= 4 and gif.size == (640, 640)
+    with pytest.raises(ValueError, match="no frames"):
+        write_gif(tmp_path / "empty.gif", [])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ppo.gif"]  # nothing half-written

@@ -80,3 +80,30 @@ def test_frames_show_vehicles_and_signal_states(monkeypatch):
     red = lambda f: int(((f[..., 0] > 180) & (f[..., 1] < 40) & (f[..., 2] < 40)).sum())  # noqa: E731
     assert blue(later) > blue(first)  # vehicles entered and queued
     assert green(later) > 0 and red(later) > 0  # NS green, EW red
+
+
+def test_record_episodes_writes_every_chosen_episode_as_a_gif(tmp_path, monkeypatch):
+    from PIL import Image
+
+    from marl_tsc.wrappers import RecordEpisodes
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    with pytest.raises(ValueError, match="render_mode='rgb_array'"):
+        RecordEpisodes(TrafficSignalEnv(net="single", demand="P1", horizon=30), tmp_path)
+    env = RecordEpisodes(
+        TrafficSignalEnv(net="single", demand="P1", horizon=30, render_mode="rgb_array"), tmp_path, every=2
+    )
+    steps = []
+    for episode in range(3):
+        env.reset(seed=episode)
+        n = 0
+        while env.agents:
+            env.step({"C": n % 2})
+            n += 1
+        steps.append(n)
+    env.close()
+    assert [p.name for p in env.written] == ["episode_0000.gif", "episode_0002.gif"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["episode_0000.gif", "episode_0002.gif"]
+    for path, n in zip(env.written, steps[::2], strict=True):
+        with Image.open(path) as gif:
+            assert gif.n_frames == n + 1 and gif.size == (640, 640)  # reset + every step
