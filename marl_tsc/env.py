@@ -18,10 +18,20 @@ from marl_tsc.drawing import NetworkDrawing
 from marl_tsc.metrics import EpisodeMetrics, EpisodeStatistics
 from marl_tsc.observations import OBSERVATIONS
 from marl_tsc.rewards import REWARDS
-from marl_tsc.signal import NETWORK_PROGRAM, PHASE_MODES, PhaseLayoutError, PhaseMachine, junction_phases
+from marl_tsc.signal import (
+    NETWORK_PROGRAM,
+    PHASE_MODES,
+    PhaseLayoutError,
+    PhaseMachine,
+    all_red_seconds,
+    junction_phases,
+)
 from marl_tsc.sim import BACKENDS, LaneReading, SimConfig, Simulation, libsumo_busy
 from marl_tsc.state import AgentLayout, TrafficState
 from marl_tsc.topology import read_network
+
+TIMINGS = ("paper", "fixed_step")
+"""Values of the env option ``timing`` (:class:`EnvOptions`)."""
 
 
 @dataclass(frozen=True)
@@ -46,6 +56,13 @@ class EnvOptions:
             actuated and delay_based controllers run under the same loop; ``"network"``: each
             light's own program from the network file. None: the env's phases.
         additional_files: SUMO additional files (signal programs, detectors) to load.
+        timing: ``"paper"`` (default; the paper's rule, section III-B: a decision extends the
+            green by ``delta`` seconds, or shows ``yellow`` seconds of yellow and then the new
+            green for ``delta``; agents in lockstep, so one agent's change lengthens everyone's
+            step by the yellow) or ``"fixed_step"`` (RESCO's: every agent decides every ``delta``
+            seconds; a change shows the yellow, then the red clearance of junctions whose
+            program has an all-red phase, inside the step, and the new green for the rest;
+            needs ``delta`` > ``yellow`` + all-red).
         backend: ``"libsumo"`` (in-process, the fast path; one simulation per process),
             ``"traci"`` (SUMO in its own process: several envs in one process, slower), or
             ``"auto"`` (default): libsumo, and TraCI, with a warning, when another env of this
@@ -62,6 +79,7 @@ class EnvOptions:
     sumo_args: tuple[str, ...] = ()
     sumo_program: str | None = None
     additional_files: tuple[str, ...] = ()
+    timing: str = "paper"
     backend: str = "auto"
 
     def __post_init__(self) -> None:
@@ -94,6 +112,13 @@ class EnvOptions:
             raise TypeError(
                 f"option 'additional_files' must be a tuple of paths, got {self.additional_files!r}"
             )
+        if self.timing not in TIMINGS:
+            raise ValueError(f"unknown timing {self.timing!r}; expected one of {list(TIMINGS)}")
+        if self.timing == "fixed_step" and self.delta <= self.yellow:
+            raise ValueError(
+                f"timing='fixed_step' shows the yellow inside the step: it needs delta > yellow; got "
+                f"delta={self.delta}, yellow={self.yellow}"
+            )
         if self.backend not in ("auto", *BACKENDS):
             raise ValueError(f"unknown backend {self.backend!r}; expected 'auto' or one of {list(BACKENDS)}")
         if self.phases not in PHASE_MODES:
@@ -105,6 +130,7 @@ class EnvOptions:
 
 
 OPTION_NAMES = tuple(f.name for f in fields(EnvOptions))
+OPTION_DEFAULTS = {f.name: f.default for f in fields(EnvOptions)}
 DEFAULT_HORIZON = 1800  # seconds: the paper's episode (section IV-B)
 
 
@@ -124,10 +150,14 @@ class TrafficSignalEnv(ParallelEnv):
     of yellow on exactly the links that lose green, then the new phase for ``delta`` seconds.
     SUMO runs in 1-second steps through libsumo.
 
-    Agents act in lockstep. A decision step lasts ``delta`` seconds, plus ``yellow`` seconds when
-    at least one agent changes phase; an agent that extends keeps its green through that yellow
-    time. With one agent (the paper intersection) this is exactly the paper's rule: 10 s when
-    extending, 3 + 10 s when changing.
+    Two timings (option ``timing``). ``"paper"`` (the default, the paper's rule): agents act in
+    lockstep; a decision step lasts ``delta`` seconds, plus ``yellow`` seconds when at least one
+    agent changes phase; an agent that extends keeps its green through that yellow time. With one
+    agent (the paper intersection) this is exactly the paper's rule: 10 s when extending, 3 + 10 s
+    when changing. ``"fixed_step"`` (RESCO's protocol, and the right one for many agents): every
+    step lasts ``delta`` seconds whatever the agents choose; an agent that changes shows its
+    yellow, then its program's all-red time if it has one (red on the links that lose green),
+    then the new green, all inside the step; one that extends keeps its green for the whole step.
 
     Agents are the traffic lights with at least two green phases to choose from; a light with a
     single green phase (e.g. a pedestrian crossing) keeps running its own program and is listed
@@ -262,6 +292,17 @@ class TrafficSignalEnv(ParallelEnv):
             )
         self.uncontrolled = tuple(tls for tls in phases if tls not in self.possible_agents)
         self.phases = {a: phases[a] for a in self.possible_agents}
+        self.all_red = {
+            a: all_red_seconds(self.network.junctions[a]) if self.options.timing == "fixed_step" else 0
+            for a in self.possible_agents
+        }
+        for agent, red in self.all_red.items():
+            if self.options.yellow + red >= self.options.delta:
+                raise ValueError(
+                    f"{self.scenario.net_file}: traffic light {agent!r} has a {red}-s all-red phase; "
+                    f"timing='fixed_step' needs delta > yellow + all-red, got delta={self.options.delta}, "
+                    f"yellow={self.options.yellow}"
+                )
         self.layout = AgentLayout.build(
             self.network, tuple(self.possible_agents), [len(self.phases[a]) for a in self.possible_agents]
         )
@@ -350,6 +391,9 @@ class TrafficSignalEnv(ParallelEnv):
         if self.options.sumo_program is not None:
             self._advance(self.options.delta, [False] * len(self.agents))
             return self._finish_step()
+        if self.options.timing == "fixed_step":
+            self._fixed_step(chosen)
+            return self._finish_step()
         machines = [self._machines[a] for a in self.agents]
         yellows = [m.yellow(a) for m, a in zip(machines, chosen, strict=True)]
         in_yellow = [y is not None for y in yellows]
@@ -364,6 +408,36 @@ class TrafficSignalEnv(ParallelEnv):
                 self._sim.set_signal_state(agent, green)
         self._advance(self.options.delta, [False] * len(machines))
         return self._finish_step()
+
+    def _fixed_step(self, chosen: list[int]) -> None:
+        """Timing ``"fixed_step"``: ``delta`` seconds for every agent; an agent that changes shows
+        its yellow from second 0, its red clearance (all-red junctions) from ``yellow``, and its
+        new green from ``yellow + all_red``; one that extends keeps its green throughout."""
+        changes: dict[int, list[tuple[str, str]]] = {}  # second of the step -> states to show then
+        green_from: dict[str, int] = {}
+        for agent, action in zip(self.agents, chosen, strict=True):
+            machine = self._machines[agent]
+            yellow, clearance = machine.yellow(action), machine.clearance(action)
+            if yellow is None:
+                green_from[agent] = 0
+                continue
+            start = self.options.yellow + self.all_red[agent]
+            if self.options.yellow > 0:
+                changes.setdefault(0, []).append((agent, yellow))
+            if self.all_red[agent] > 0:
+                changes.setdefault(self.options.yellow, []).append((agent, clearance))
+            changes.setdefault(start, []).append((agent, machine.switch(action)))
+            green_from[agent] = start
+        elapsed = 0
+        for second in sorted({*changes, self.options.delta}):
+            elapsed += self._simulate(second - elapsed)
+            if elapsed < second:  # the horizon cut the step short
+                break
+            for agent, state in changes.get(second, []):
+                self._sim.set_signal_state(agent, state)
+        for agent, machine in self._machines.items():
+            if agent in green_from:
+                machine.tick(float(max(0, elapsed - green_from[agent])))
 
     def _finish_step(self) -> tuple[dict, dict, dict, dict, dict]:
         self._reading = self._sim.read_lanes()
@@ -486,13 +560,19 @@ class TrafficSignalEnv(ParallelEnv):
             chosen.append(int(value))
         return chosen
 
-    def _advance(self, seconds: int, in_yellow: list[bool]) -> None:
-        """Simulate up to ``seconds`` (never past the horizon), counting metrics every second."""
+    def _simulate(self, seconds: int) -> int:
+        """Simulate up to ``seconds`` (never past the horizon), counting metrics every second;
+        returns the seconds simulated."""
         end = self._begin + self.horizon
-        now = self._sim.time()
-        steps = max(0, min(seconds, round(end - now)))
+        steps = max(0, min(seconds, round(end - self._sim.time())))
         for _ in range(steps):
             self._metrics.add(self._sim.step())
+        return steps
+
+    def _advance(self, seconds: int, in_yellow: list[bool]) -> None:
+        """Simulate up to ``seconds`` (never past the horizon); green time counts for the agents
+        not in yellow."""
+        steps = self._simulate(seconds)
         for machine, yellow in zip(self._machines.values(), in_yellow, strict=True):
             if not yellow:
                 machine.tick(float(steps))

@@ -299,9 +299,10 @@ def _drop_other_models(path: Path, rows: list[dict], models: dict[str, str]) -> 
     return kept
 
 
-def validate(learner: Learner, env_kwargs: dict[str, Any], runs: int) -> float:
-    """Mean ``avg_queue`` (veh/lane) of the learner's greedy policy over validation runs
-    0 .. runs-1 (:func:`marl_tsc.seeds.validation_seed`, disjoint from evaluation seeds).
+def validate(learner: Learner, env_kwargs: dict[str, Any], runs: int, metric: str = "avg_queue") -> float:
+    """Mean ``metric`` (default ``avg_queue``, veh/lane) of the learner's greedy policy over
+    validation runs 0 .. runs-1 (:func:`marl_tsc.seeds.validation_seed`, disjoint from
+    evaluation seeds).
 
     The episode loop of every controller, in this process (the training env's episode is over
     when this is called); the controller has its own generator, so the training's random draws
@@ -309,7 +310,7 @@ def validate(learner: Learner, env_kwargs: dict[str, Any], runs: int) -> float:
     controller = DQNController.from_network(learner.q, learner.config.obs_scale)
     env = TrafficSignalEnv(**env_kwargs)
     try:
-        scores = [run_episode(env, controller, validation_seed(r))["avg_queue"] for r in range(runs)]
+        scores = [run_episode(env, controller, validation_seed(r))[metric] for r in range(runs)]
     finally:
         env.close()
     return float(np.mean(scores))

@@ -43,9 +43,10 @@ import torch
 from marl_tsc.dqn import DQNConfig, QNetwork, ReplayBuffer, epsilon, make_optimizer, select_actions
 from marl_tsc.files import atomic_write
 
-MODEL_OPTIONS = ("observation", "reward", "delta", "yellow", "phases")
+MODEL_OPTIONS = ("observation", "reward", "delta", "yellow", "phases", "timing")
 """Env options a trained model depends on: what it sees, what it was rewarded for, how long its
-decisions last and which phases its actions mean (the padding is in the checkpoint's shape)."""
+decisions last (and with which timing) and which phases its actions mean (the padding is in the
+checkpoint's shape). A checkpoint written before ``timing`` existed was trained with ``"paper"``."""
 
 COUNTERS = (
     "decisions",
@@ -203,7 +204,7 @@ def trained_env_options(state: dict[str, Any]) -> dict[str, Any]:
     before they were recorded gives those of its training run's options that it names."""
     recorded = state.get("extra", {}).get("env")
     if recorded is not None:
-        return dict(recorded)
+        return {"timing": "paper", **recorded}
     given = trained_run(state).get("env_options", {})
     return {k: v for k, v in given.items() if k in MODEL_OPTIONS}
 

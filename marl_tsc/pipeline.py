@@ -61,6 +61,7 @@ def training_config(
         checkpoint=Path(checkpoint),
         validate_every=preset.validate_every,
         validation_runs=preset.validation_runs,
+        validation_metric=preset.validation_metric,
         **settings,
     )
 

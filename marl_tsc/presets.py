@@ -11,6 +11,7 @@ from pathlib import Path
 from marl_tsc.dqn import DQNConfig
 from marl_tsc.env import OPTION_NAMES
 from marl_tsc.files import package_data, read_toml
+from marl_tsc.metrics import METRIC_NAMES
 
 PRESETS_DIR = package_data("presets")
 
@@ -19,7 +20,7 @@ PRESETS_DIR = package_data("presets")
 class Preset:
     """A loaded preset: ``env`` options, ``dqn`` config, ``episodes`` of training, and model
     selection: validate every ``validate_every`` episodes on ``validation_runs`` validation
-    seeds (0: use the last model)."""
+    seeds (0: use the last model), keeping the model of the lowest mean ``validation_metric``."""
 
     name: str
     path: Path
@@ -28,6 +29,7 @@ class Preset:
     episodes: int
     validate_every: int = 0
     validation_runs: int = 5
+    validation_metric: str = "avg_queue"
 
 
 def available() -> list[str]:
@@ -50,7 +52,7 @@ def load_preset(name_or_path: str | Path) -> Preset:
     checks = {
         "env": set(OPTION_NAMES),
         "dqn": {f.name for f in fields(DQNConfig)},
-        "train": {"episodes", "validate_every", "validation_runs"},
+        "train": {"episodes", "validate_every", "validation_runs", "validation_metric"},
     }
     for section, allowed in checks.items():
         bad = sorted(set(data.get(section, {})) - allowed)
@@ -72,4 +74,10 @@ def load_preset(name_or_path: str | Path) -> Preset:
         low = 0 if key == "validate_every" else 1
         if not isinstance(value, int) or isinstance(value, bool) or value < low:
             raise ValueError(f"{path}: [train] {key} must be an int >= {low}, got {value!r}")
-    return Preset(path.stem, path, dict(data.get("env", {})), config, **counts)
+    metric = train.get("validation_metric", "avg_queue")
+    if metric not in METRIC_NAMES:
+        raise ValueError(
+            f"{path}: [train] validation_metric {metric!r} is not a metric; "
+            f"expected one of {list(METRIC_NAMES)}"
+        )
+    return Preset(path.stem, path, dict(data.get("env", {})), config, **counts, validation_metric=metric)

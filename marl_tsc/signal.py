@@ -6,7 +6,8 @@ A :class:`Phase` is a set of controlled links shown green. Two ways to get a jun
 - :func:`program_phases`: the green phases of the junction's own SUMO program (any network): every
   distinct phase state that shows some green (``G`` or ``g``) and no yellow, in program order.
   All-red and yellow phases are dropped; partial phases (some links green, the rest red) are
-  greens like any other. Permissive greens (``g``) stay permissive.
+  greens like any other. Permissive greens (``g``) stay permissive. Signal indices that no
+  connection uses are shown red.
 
 :func:`junction_phases` chooses between them (``"auto"``: the paper's phases on junctions with the
 paper's approach layout, :func:`is_paper_layout`; the program's everywhere else).
@@ -14,7 +15,9 @@ paper's approach layout, :func:`is_paper_layout`; the program's everywhere else)
 :class:`PhaseMachine` applies the paper's action rule (section III-B): choosing the current phase
 extends it by delta seconds; choosing another phase first shows yellow, for ``yellow`` seconds, on
 exactly the links that lose green, then the new phase. The yellow is derived per pair of greens,
-so it is right for any program.
+so it is right for any program. Under the env's fixed-step timing a change may also show a red
+clearance after the yellow (:meth:`PhaseMachine.clearance`), as long as the junction's program
+has an all-red phase (:func:`all_red_seconds`).
 """
 
 from __future__ import annotations
@@ -101,11 +104,26 @@ def paper_phases(junction: SignalJunction) -> tuple[Phase, ...]:
 def program_phases(junction: SignalJunction) -> tuple[Phase, ...]:
     """The green phases of the junction's own program (see the module docstring), named
     ``"program{k}"`` by their position among the greens."""
-    states = dict.fromkeys(s for s in junction.program_states if GREENS & set(s) and not YELLOWS & set(s))
+    used = junction.link_at
+    # a signal index no connection uses stays red (it controls nothing)
+    shown = ("".join(c if i in used else RED for i, c in enumerate(s)) for s in junction.program_states)
+    states = dict.fromkeys(s for s in shown if GREENS & set(s) and not YELLOWS & set(s))
     return tuple(
         Phase(f"program{k}", frozenset(i for i, c in enumerate(s) if c in GREENS), s)
         for k, s in enumerate(states)
     )
+
+
+def all_red_seconds(junction: SignalJunction) -> int:
+    """Seconds of the all-red interval of the junction's own program: the longest phase whose
+    state is red on every link (``r``, or ``s`` stop), rounded to whole seconds; 0 when the
+    program has none."""
+    reds = [
+        duration
+        for state, duration in zip(junction.program_states, junction.program_durations, strict=False)
+        if state and set(state) <= {"r", "s"}
+    ]
+    return round(max(reds, default=0.0))
 
 
 def is_paper_layout(junction: SignalJunction) -> bool:
@@ -174,6 +192,12 @@ class PhaseMachine:
         if action == self.current:
             return None
         return self._yellow_states[(self.current, action)]
+
+    def clearance(self, action: int) -> str | None:
+        """The red clearance after the yellow before ``action``: red on the links that lose
+        green, the links green in both phases keep their green; None when ``action`` extends."""
+        yellow = self.yellow(action)
+        return None if yellow is None else yellow.replace(YELLOW, RED)
 
     def switch(self, action: int) -> str:
         """Make ``action`` current (after any yellow); returns its green state."""

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 THROUGH, LEFT, RIGHT, UTURN = "through", "left", "right", "uturn"
@@ -54,13 +55,17 @@ class SignalJunction:
 
     Attributes:
         id: traffic light id (SUMO ``tlLogic`` id).
-        links: controlled links, ordered by ``index``; ``len(links)`` is the signal state length.
+        links: controlled links, ordered by ``index``. A program may have signal indices that no
+            connection uses (valid SUMO, common in OSM-derived networks): they have no link here,
+            the env shows them red, and ``n_links`` counts them.
         incoming_lanes: lanes feeding the controlled links, in the documented order.
         outgoing_lanes: lanes the controlled links lead to, sorted.
         foes: ``foes[i]`` holds the indices of the links that conflict with link ``i`` (from the
-            junction's right-of-way requests written by netconvert).
+            junction's right-of-way requests written by netconvert); one entry per signal index.
         program_states: the signal states of the network's own program for this light, in order.
         program_id: the ``programID`` of that program (the first one in the file).
+        program_durations: the duration of each of those phases, seconds.
+        n_signals: the length of the program's signal states (None: one per link).
     """
 
     id: str
@@ -70,10 +75,18 @@ class SignalJunction:
     foes: tuple[frozenset[int], ...]
     program_states: tuple[str, ...]
     program_id: str = "0"
+    program_durations: tuple[float, ...] = ()
+    n_signals: int | None = None
 
     @property
     def n_links(self) -> int:
-        return len(self.links)
+        """Length of the signal state string: one signal per link index, used or not."""
+        return self.n_signals if self.n_signals is not None else len(self.links)
+
+    @cached_property
+    def link_at(self) -> dict[int, Link]:
+        """Link index -> the controlled link; indices no connection uses are absent."""
+        return {link.index: link for link in self.links}
 
 
 @dataclass(frozen=True)
@@ -166,9 +179,17 @@ def read_network(path: Path | str) -> Network:
 
     programs: dict[str, tuple[str, ...]] = {}
     program_ids: dict[str, str] = {}
+    durations: dict[str, tuple[float, ...]] = {}
     for logic in root.iter("tlLogic"):
-        programs.setdefault(logic.get("id", ""), tuple(p.get("state", "") for p in logic.iter("phase")))
-        program_ids.setdefault(logic.get("id", ""), logic.get("programID", "0"))
+        tls = logic.get("id", "")
+        if tls in programs:
+            continue
+        programs[tls] = tuple(p.get("state", "") for p in logic.iter("phase"))
+        program_ids[tls] = logic.get("programID", "0")
+        try:
+            durations[tls] = tuple(float(p.get("duration", "nan")) for p in logic.iter("phase"))
+        except ValueError as err:
+            raise NetworkFileError(f"{path}: traffic light {tls!r} has a phase with a bad duration") from err
     if not programs:
         raise NetworkFileError(f"{path} has no traffic lights (<tlLogic>); nothing to control")
 
@@ -193,7 +214,16 @@ def read_network(path: Path | str) -> Network:
     junctions = {}
     for tls in sorted(programs):
         junctions[tls] = _signal_junction(
-            path, tls, controlled[tls], programs[tls], nodes, edges, requests, via_next, program_ids[tls]
+            path,
+            tls,
+            controlled[tls],
+            programs[tls],
+            nodes,
+            edges,
+            requests,
+            via_next,
+            program_ids[tls],
+            durations[tls],
         )
     follow = {edge: frozenset(to) for edge, to in successors.items()}
     return Network(path=path, junctions=junctions, lanes=lanes, edges=edges, nodes=nodes, successors=follow)
@@ -209,6 +239,7 @@ def _signal_junction(
     requests: dict[str, tuple[list[str], dict[int, str]]],
     via_next: dict[str, str],
     program_id: str = "0",
+    program_durations: tuple[float, ...] = (),
 ) -> SignalJunction:
     if not conns:
         raise NetworkFileError(f"{path}: traffic light {tls!r} controls no connections")
@@ -244,18 +275,22 @@ def _signal_junction(
         if via is not None:
             request_slot[index] = (junction_id, int_lanes.index(via))
 
-    n_links = max(links) + 1
-    if sorted(links) != list(range(n_links)):
-        missing = sorted(set(range(n_links)) - set(links))
-        raise NetworkFileError(f"{path}: traffic light {tls!r} has no connection for link indices {missing}")
-    for state in program:
-        if len(state) != n_links:
-            raise NetworkFileError(
-                f"{path}: traffic light {tls!r} has a phase state of {len(state)} signals "
-                f"for {n_links} controlled links"
-            )
+    # the signal state may have indices no connection uses (valid SUMO, common in OSM-derived
+    # networks): those stay red; every link index must fall inside the state
+    lengths = sorted({len(state) for state in program})
+    if len(lengths) > 1:
+        raise NetworkFileError(
+            f"{path}: traffic light {tls!r} has a phase state of {lengths[0]} signals for "
+            f"{lengths[-1]}: every phase of a program needs one signal per link index"
+        )
+    n_signals = lengths[0] if lengths else max(links) + 1
+    if max(links) >= n_signals:
+        raise NetworkFileError(
+            f"{path}: traffic light {tls!r} has a connection with linkIndex {max(links)}, but its "
+            f"program's states have {n_signals} signals (indices 0..{n_signals - 1})"
+        )
 
-    foes: list[set[int]] = [set() for _ in range(n_links)]
+    foes: list[set[int]] = [set() for _ in range(n_signals)]
     by_slot = {slot: index for index, slot in request_slot.items()}
     for index, (junction_id, slot) in request_slot.items():
         bits = requests[junction_id][1].get(slot, "")
@@ -274,10 +309,12 @@ def _signal_junction(
     outgoing = tuple(sorted({lk.to_lane for lk in links.values()}))
     return SignalJunction(
         id=tls,
-        links=tuple(links[i] for i in range(n_links)),
+        links=tuple(links[i] for i in sorted(links)),
         incoming_lanes=incoming,
         outgoing_lanes=outgoing,
         foes=tuple(frozenset(f) for f in foes),
         program_states=program,
         program_id=program_id,
+        program_durations=program_durations,
+        n_signals=n_signals,
     )

@@ -25,15 +25,15 @@ import numpy as np
 import torch
 
 from marl_tsc.dqn import DQNConfig, epsilon, learn_step
-from marl_tsc.env import OPTION_NAMES, TrafficSignalEnv
+from marl_tsc.env import OPTION_DEFAULTS, OPTION_NAMES, TrafficSignalEnv
 from marl_tsc.files import file_digest
 from marl_tsc.learner import MODEL_OPTIONS, Learner, best_checkpoint, load_resumable, save_checkpoint
 from marl_tsc.rollouts import make_envs
 from marl_tsc.seeds import training_seed
 
-Validate = Callable[[Learner, dict[str, Any], int], float]
-"""``validate(learner, env_kwargs, runs)``: a score of the learner's greedy policy (lower is
-better), e.g. :func:`marl_tsc.evaluation.validate`: mean queue over validation seeds."""
+Validate = Callable[[Learner, dict[str, Any], int, str], float]
+"""``validate(learner, env_kwargs, runs, metric)``: a score of the learner's greedy policy (lower
+is better), e.g. :func:`marl_tsc.evaluation.validate`: the mean metric over validation seeds."""
 
 
 @dataclass
@@ -56,8 +56,12 @@ class TrainConfig:
             ``address``), stepped in lockstep with one batched forward pass.
         validate_every: every this many episodes (and after the last), run the greedy policy
             on ``validation_runs`` validation seeds (:func:`marl_tsc.seeds.validation_seed`,
-            disjoint from evaluation seeds) and keep the model with the lowest mean queue in
-            :func:`~marl_tsc.learner.best_checkpoint`; 0: no validation (the model to use is the last one).
+            disjoint from evaluation seeds) and keep the model with the lowest mean
+            ``validation_metric`` in :func:`~marl_tsc.learner.best_checkpoint`; 0: no
+            validation (the model to use is the last one).
+        validation_metric: the metric of :mod:`marl_tsc.metrics` model selection minimises:
+            ``"avg_queue"`` (veh/lane; the paper studies; log column ``validation_queue``) or,
+            e.g., ``"delay"`` (s/veh; the RESCO protocol; log column ``validation_delay``).
     """
 
     net: str = "single"
@@ -76,6 +80,13 @@ class TrainConfig:
     address: str | None = None
     validate_every: int = 0
     validation_runs: int = 5
+    validation_metric: str = "avg_queue"
+
+    @property
+    def validation_column(self) -> str:
+        """The training log's column of validation scores."""
+        metric = self.validation_metric
+        return "validation_queue" if metric == "avg_queue" else f"validation_{metric}"
 
     def env_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of the training env (:class:`~marl_tsc.env.TrafficSignalEnv`)."""
@@ -129,17 +140,19 @@ def train(
     writer = _tensorboard(config)
     bar = _progress_bar(config, learner.episode)
 
+    column, metric = config.validation_column, config.validation_metric
+
     def finished(row: dict) -> None:
-        row["validation_queue"] = None  # None, not nan: rows must compare equal after a resume
+        row[column] = None  # None, not nan: rows must compare equal after a resume
         due = learner.episode % max(1, config.validate_every) == 0 or learner.episode == config.episodes
         if config.validate_every and due:  # every validate_every episodes, and the last model
-            row["validation_queue"] = validate(learner, env_kwargs, config.validation_runs)
-            if row["validation_queue"] < learner.best_validation:
-                learner.best_validation, learner.best_episode = row["validation_queue"], learner.episode
+            row[column] = validate(learner, env_kwargs, config.validation_runs, metric)
+            if row[column] < learner.best_validation:
+                learner.best_validation, learner.best_episode = row[column], learner.episode
                 if config.checkpoint is not None:
                     save_checkpoint(learner, best_checkpoint(config.checkpoint), extra)
             if writer is not None:
-                writer.add_scalar("validation/avg_queue", row["validation_queue"], row["episode"])
+                writer.add_scalar(f"validation/{metric}", row[column], row["episode"])
         learner.log.append(row)
         if config.checkpoint is not None:
             save_checkpoint(learner, config.checkpoint, extra, keep_previous=True)
@@ -193,11 +206,9 @@ def check_identity(trained: dict[str, Any] | None, now: dict[str, Any], config: 
         if key == "net" or key not in trained:
             continue
         if isinstance(value, dict):
-            differ += [
-                f"{key}.{k}: {trained[key].get(k)!r} -> {v!r}"
-                for k, v in value.items()
-                if trained[key].get(k) != v
-            ]
+            # an env option added since the checkpoint was written had its default value then
+            was = {**(OPTION_DEFAULTS if key == "env" else {}), **trained[key]}
+            differ += [f"{key}.{k}: {was.get(k)!r} -> {v!r}" for k, v in value.items() if was.get(k) != v]
         elif trained[key] != value:
             shown = {
                 "network": f"{trained['net']} -> {now['net']}, files of other content",

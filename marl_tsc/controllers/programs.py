@@ -216,7 +216,7 @@ class FixedTime(HoldController):
             for phase in ring_phases(junction, self.ring):
                 lane_flow: dict[str, float] = {}
                 for index in phase.green:
-                    lane = junction.links[index].from_lane
+                    lane = junction.link_at[index].from_lane
                     lane_flow[lane] = lane_flow.get(lane, 0.0) + rates[(tls, index)]
                 ratios.append(max(lane_flow.values(), default=0.0) / SATURATION_FLOW)
             cycle, greens = webster_splits(ratios, yellow, self.min_green, self.cycle_bounds)

@@ -77,7 +77,7 @@ class MaxPressure(_PhaseScorer):
             leaving[link.from_lane] = leaving.get(link.from_lane, 0) + 1
         served: dict[str, list[str]] = {}
         for index in green:
-            link = junction.links[index]
+            link = junction.link_at[index]
             served.setdefault(link.from_lane, []).append(link.to_lane)
         for lane, targets in served.items():
             if self.weighting == "link":
@@ -101,7 +101,7 @@ class LongestQueueFirst(_PhaseScorer):
     name = "lqf"
 
     def _fill(self, row: np.ndarray, green: frozenset[int], junction: Any, position: dict) -> None:
-        for lane in {junction.links[index].from_lane for index in green}:
+        for lane in {junction.link_at[index].from_lane for index in green}:
             row[position[lane]] = 1.0
 
     def _values(self) -> np.ndarray:

@@ -1,0 +1,344 @@
+"""Benchmark protocols on SUMO scenarios: train the learner, run every baseline, one table.
+
+    python -m marl_tsc.benchmark --protocol resco --net A.sumocfg [B.sumocfg ...] --seeds 0 1 2 --out DIR
+
+Protocol ``resco`` is RESCO's (Ault & Sharon, NeurIPS 2021; preset ``resco``): decisions every
+10 s with the 3-s yellow inside the step (env timing ``fixed_step``), each scenario's own hour,
+teleports off, a new SUMO seed every training episode, 100 training episodes, and the delay
+metric (time loss + departure delay of every scheduled vehicle, s/veh). For every scenario the
+learner trains once per training seed; the baselines (max-pressure, the network's own programs
+``fixed``, ``actuated``, longest-queue-first ``lqf``, ``delay_based``) and the trained models
+(validation-selected on the preset's validation seeds) run on the same evaluation seeds (common
+random numbers). Written under ``--out``:
+
+- ``summary.csv``: one row per scenario and controller (and training seed, for the learner):
+  ``delay_best_episode`` (RESCO's number: the lowest delay of any training episode; learner
+  rows only), ``delay_eval`` (ours: mean over the evaluation runs) with its 95% CI and median,
+  and the stopped-time family beside it (``waiting_time_eval``, ``avg_queue_eval``);
+- ``report.md``: per scenario the table with RESCO's published numbers beside ours, paired
+  differences against max-pressure with 95% CIs, gridlocked runs, and the training curves;
+- per scenario ``{name}/models/s{seed}/`` (checkpoints, training logs) and ``{name}/eval/``
+  (the evaluation files of :mod:`marl_tsc.evaluate`).
+
+Everything resumes: a finished model trains no further, evaluated runs are not rerun.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from marl_tsc.env import TrafficSignalEnv
+from marl_tsc.evaluation import Evaluation
+from marl_tsc.executor import ExecutorError, add_arguments, check_count
+from marl_tsc.files import output_folder, write_csv, write_text
+from marl_tsc.metrics import GRIDLOCK_QUEUE
+from marl_tsc.pipeline import EvaluationPlan, ModelJob, Study, TrainedModel, run_study, training_config
+from marl_tsc.plots import learning_curves
+from marl_tsc.presets import Preset, load_preset
+from marl_tsc.tables import markdown_table, mean_ci
+
+PROTOCOLS = {"resco": "resco"}
+"""Protocol name -> the preset that fixes its env, learner and training budget."""
+
+BASELINES = ("max_pressure", "fixed", "actuated", "lqf", "delay_based")
+REFERENCE = "max_pressure"
+LEARNER = "dqn"
+
+SUMMARY_COLUMNS = (
+    "scenario",
+    "controller",
+    "training_seed",
+    "delay_best_episode",
+    "delay_eval",
+    "delay_eval_ci95_low",
+    "delay_eval_ci95_high",
+    "delay_eval_median",
+    "waiting_time_eval",
+    "avg_queue_eval",
+    "throughput_eval",
+    "gridlocked_runs",
+    "runs",
+)
+
+RESCO_PUBLISHED: dict[str, dict[str, float]] = {
+    "cologne1": {
+        "IDQN": 26.1,
+        "IPPO": 43.2,
+        "MPLight": 28.7,
+        "FMA2C": 30.8,
+        "MAXPRESSURE": 27.6,
+        "FIXED": 54.6,
+    },
+    "cologne3": {
+        "IDQN": 24.0,
+        "IPPO": 24.0,
+        "MPLight": 83.6,
+        "FMA2C": 26.9,
+        "MAXPRESSURE": 23.5,
+        "FIXED": 37.6,
+    },
+    "ingolstadt7": {
+        "IDQN": 31.2,
+        "IPPO": 31.7,
+        "MPLight": 48.2,
+        "FMA2C": 51.4,
+        "MAXPRESSURE": 39.3,
+        "FIXED": 87.0,
+    },
+}
+"""RESCO's delays (s/veh), from its repository (Pi-Star-Lab/RESCO at fc65e91,
+``resco_benchmark/utils/avg_timeLoss.py``): for each algorithm the lowest over training
+episodes of the per-episode delay averaged over trials, RESCO's way of reporting; for FIXED and
+MAXPRESSURE (no training) the lowest of their episodes."""
+
+
+def _scenario_name(env: TrafficSignalEnv) -> str:
+    return env.scenario.name.replace("/", "__")
+
+
+def plan_benchmark(
+    preset: Preset, nets: Sequence[str], seeds: Sequence[int], out: Path, runs: int, episodes: int | None
+) -> tuple[list[ModelJob], list[EvaluationPlan], dict[str, str]]:
+    """The models to train and the evaluations to run; every scenario is read (and refused with
+    its reason) before anything is simulated. Returns jobs, plans and net -> scenario name."""
+    jobs, plans, names = [], [], {}
+    for net in nets:
+        name = _scenario_name(TrafficSignalEnv(net=net, **preset.env))
+        if name in names.values():
+            raise ValueError(f"--net names scenario {name!r} twice")
+        names[net] = name
+        labels = {f"{LEARNER}_s{seed}": f"{name}/{LEARNER}_s{seed}" for seed in seeds}
+        for seed in seeds:
+            folder = out / name / "models" / f"s{seed}"
+            config = training_config(preset, net, None, seed, folder / "model.pt", episodes=episodes)
+            jobs.append(ModelJob(labels[f"{LEARNER}_s{seed}"], config, folder / "training.csv"))
+        plans.append(
+            EvaluationPlan(
+                net, None, (*labels, *BASELINES), runs, out / name / "eval", REFERENCE, models=labels
+            )
+        )
+    return jobs, plans, names
+
+
+def summary_rows(
+    name: str, evaluation: Evaluation, trained: dict[str, TrainedModel], order: Sequence[str]
+) -> list[dict]:
+    """``summary.csv``'s rows of one scenario (module docstring), controllers in ``order``."""
+    stats = {(s["controller"], s["metric"]): s for s in evaluation.summary}
+    evaluated = {s["controller"] for s in evaluation.summary}
+    rows = []
+    for controller in (c for c in order if c in evaluated):
+        runs = [r for r in evaluation.rows if r["controller"] == controller]
+        model = trained.get(f"{name}/{controller}")
+        delay = stats[(controller, "delay")]
+        rows.append(
+            {
+                "scenario": name,
+                "controller": LEARNER if model else controller,
+                "training_seed": int(controller.rsplit("_s", 1)[1]) if model else "",
+                "delay_best_episode": min(float(r["delay"]) for r in model.log) if model else "",
+                "delay_eval": delay["mean"],
+                "delay_eval_ci95_low": delay["ci95_low"],
+                "delay_eval_ci95_high": delay["ci95_high"],
+                "delay_eval_median": delay["median"],
+                "waiting_time_eval": stats[(controller, "waiting_time")]["mean"],
+                "avg_queue_eval": stats[(controller, "avg_queue")]["mean"],
+                "throughput_eval": stats[(controller, "throughput")]["mean"],
+                "gridlocked_runs": sum(float(r["avg_queue"]) > GRIDLOCK_QUEUE for r in runs),
+                "runs": len(runs),
+            }
+        )
+    return rows
+
+
+def _fmt(value: Any, digits: int = 1) -> str:
+    return (
+        "-"
+        if value in ("", None) or (isinstance(value, float) and math.isnan(value))
+        else f"{value:.{digits}f}"
+    )
+
+
+def report(study: Study, names: dict[str, str], rows: list[dict], preset: Preset, out: Path) -> str:
+    """The benchmark's Markdown report (module docstring); writes the training curves."""
+    lines = [
+        f"# Benchmark: protocol of preset `{preset.name}`",
+        "",
+        "Delay: time loss + departure delay per scheduled vehicle (s/veh). `delay_eval`: mean over the "
+        "evaluation runs [95% CI] (common random numbers; learner: the validation-selected model of each "
+        "training seed); `best episode`: RESCO's way, the lowest delay of any training episode. "
+        f"Paired: controller minus {REFERENCE} on the same seeds, mean [95% CI]. A run gridlocks "
+        f"when its mean queue exceeds {GRIDLOCK_QUEUE:g} veh/lane.",
+        "",
+        f"Wall time: training {study.wall_s['training']:.0f} s, "
+        f"evaluation {study.wall_s['evaluation']:.0f} s.",
+    ]
+    for evaluation, (net, name) in zip(study.evaluations, names.items(), strict=True):
+        paired = {p["controller"]: p for p in evaluation.paired if p["metric"] == "delay"}
+        table = []
+        for row in (r for r in rows if r["scenario"] == name):
+            label = row["controller"] + (
+                f" (seed {row['training_seed']})" if row["training_seed"] != "" else ""
+            )
+            key = f"{LEARNER}_s{row['training_seed']}" if row["training_seed"] != "" else row["controller"]
+            delay = {"mean": row["delay_eval"], "ci95_low": row["delay_eval_ci95_low"]}
+            delay["ci95_high"] = row["delay_eval_ci95_high"]
+            table.append(
+                [
+                    label,
+                    mean_ci(delay, 1),
+                    mean_ci(paired.get(key) and _as_summary(paired[key]), 1),
+                    _fmt(row["delay_best_episode"]),
+                    _fmt(row["waiting_time_eval"]),
+                    f"{row['gridlocked_runs']}/{row['runs']}",
+                ]
+            )
+        lines += [
+            "",
+            f"## {name}",
+            "",
+            f"`{net}`",
+            "",
+            markdown_table(
+                [
+                    "controller",
+                    "delay_eval",
+                    f"paired vs {REFERENCE}",
+                    "best episode",
+                    "waiting_time",
+                    "gridlock",
+                ],
+                table,
+            ),
+        ]
+        learned = [r for r in rows if r["scenario"] == name and r["training_seed"] != ""]
+        if learned:
+            evals = [r["delay_eval"] for r in learned]
+            bests = [r["delay_best_episode"] for r in learned]
+            lines += [
+                "",
+                f"{LEARNER} over {len(learned)} training seeds: "
+                f"delay_eval mean {sum(evals) / len(evals):.1f}, "
+                f"worst seed {max(evals):.1f}; best episode mean {sum(bests) / len(bests):.1f}, "
+                f"worst seed {max(bests):.1f}.",
+            ]
+        published = RESCO_PUBLISHED.get(name)
+        if published:
+            lines += [
+                "",
+                "RESCO's published delays (its repository, lowest training episode): "
+                + ", ".join(f"{k} {v:.1f}" for k, v in published.items())
+                + ".",
+            ]
+        logs = [study.trained[f"{name}/{LEARNER}_s{s}"].log for s in _seeds(rows, name)]
+        if logs:
+            figure = learning_curves({LEARNER: logs}, ["delay", "avg_queue"], out / name / "training.png")
+            lines += ["", f"![{name} training]({figure.relative_to(out)})"]
+    return "\n".join(lines) + "\n"
+
+
+def _as_summary(p: dict) -> dict:
+    return {"mean": p["mean_diff"], "ci95_low": p["ci95_low"], "ci95_high": p["ci95_high"]}
+
+
+def _seeds(rows: list[dict], name: str) -> list[int]:
+    return [r["training_seed"] for r in rows if r["scenario"] == name and r["training_seed"] != ""]
+
+
+def benchmark(
+    nets: Sequence[str],
+    seeds: Sequence[int],
+    out: Path,
+    protocol: str = "resco",
+    *,
+    episodes: int | None = None,
+    runs: int = 20,
+    workers: int | None = None,
+    backend: str = "local",
+    address: str | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run the benchmark (module docstring); returns the summary rows and file paths. Every
+    argument and scenario is checked before anything is simulated."""
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"--protocol: unknown protocol {protocol!r}; expected one of {sorted(PROTOCOLS)}")
+    if not nets:
+        raise ValueError("--net: give at least one scenario (.sumocfg, .net.xml or a generated name)")
+    if not seeds or len(set(seeds)) != len(seeds) or any(not isinstance(s, int) or s < 0 for s in seeds):
+        raise ValueError(f"--seeds: distinct training seeds >= 0 expected, got {list(seeds)}")
+    check_count("--runs", runs, 1)
+    if episodes is not None:
+        check_count("--episodes", episodes, 1)
+    preset = load_preset(PROTOCOLS[protocol])
+    out = output_folder(out)
+    jobs, plans, names = plan_benchmark(preset, nets, seeds, out, runs, episodes)
+    study = run_study(
+        jobs,
+        plans,
+        env_options=preset.env,
+        workers=workers,
+        backend=backend,
+        address=address,
+        progress=progress,
+    )
+    rows = [
+        row
+        for plan, evaluation, name in zip(plans, study.evaluations, names.values(), strict=True)
+        for row in summary_rows(name, evaluation, study.trained, plan.controllers)
+    ]
+    summary = write_csv(out / "summary.csv", rows, SUMMARY_COLUMNS)
+    report_file = write_text(out / "report.md", report(study, names, rows, preset, out))
+    return {"rows": rows, "summary": summary, "report": report_file, "wall_s": study.wall_s}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m marl_tsc.benchmark",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--protocol", default="resco", help=f"one of {sorted(PROTOCOLS)} (default resco)")
+    parser.add_argument(
+        "--net", nargs="+", required=True, help="scenarios: .sumocfg / .net.xml paths or generated names"
+    )
+    parser.add_argument(
+        "--seeds", type=int, nargs="+", default=[0, 1, 2], help="training seeds (default 0 1 2)"
+    )
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument(
+        "--episodes", type=int, default=None, help="training episodes (default: the protocol's)"
+    )
+    parser.add_argument("--runs", type=int, default=20, help="evaluation runs per controller (default 20)")
+    add_arguments(parser)
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    try:
+        result = benchmark(
+            args.net,
+            args.seeds,
+            args.out,
+            args.protocol,
+            episodes=args.episodes,
+            runs=args.runs,
+            workers=args.workers,
+            backend=args.backend,
+            address=args.address,
+            progress=not args.no_progress,
+        )
+    except (ValueError, TypeError, FileNotFoundError, RuntimeError, ExecutorError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    for row in result["rows"]:
+        seed = f" s{row['training_seed']}" if row["training_seed"] != "" else ""
+        print(f"{row['scenario']:>14} {row['controller'] + seed:>16}  delay {row['delay_eval']:7.1f} s/veh")
+    print(f"\nfiles: {result['summary']}, {result['report']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,103 @@
+"""``python -m marl_tsc.benchmark``: the RESCO protocol end to end on a tiny .sumocfg."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import pytest
+
+from marl_tsc.benchmark import BASELINES, SUMMARY_COLUMNS, main
+from marl_tsc.files import package_data, read_toml
+from tests.conftest import SINGLE
+
+
+@pytest.fixture(scope="module")
+def tiny_sumocfg(tmp_path_factory):
+    """The paper intersection under P1 for a 120-s window, as a scenario file brings it."""
+    folder = tmp_path_factory.mktemp("tiny")
+    config = folder / "tiny.sumocfg"
+    config.write_text(
+        "<configuration><input>"
+        f'<net-file value="{SINGLE / "single.net.xml"}"/><route-files value="{SINGLE / "P1.rou.xml"}"/>'
+        '</input><time><begin value="0"/><end value="120"/></time></configuration>'
+    )
+    return config
+
+
+@pytest.fixture(scope="module")
+def benchmark_run(tiny_sumocfg, tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    argv = ["--net", str(tiny_sumocfg), "--seeds", "0", "1", "--episodes", "2", "--runs", "2"]
+    assert main([*argv, "--out", str(out), "--workers", "2", "--no-progress"]) == 0
+    return out
+
+
+def _csv(path):
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_the_protocol_preset_is_resco():
+    env = read_toml(package_data("presets") / "resco.toml")["env"]
+    assert (env["delta"], env["yellow"], env["timing"], env["time_to_teleport"]) == (10, 3, "fixed_step", -1)
+    assert "horizon" not in env, "each scenario's own window"
+
+
+def test_summary_has_every_controller_and_training_seed(benchmark_run):
+    rows = _csv(benchmark_run / "summary.csv")
+    assert tuple(rows[0]) == SUMMARY_COLUMNS
+    assert [(r["controller"], r["training_seed"]) for r in rows] == [
+        ("dqn", "0"),
+        ("dqn", "1"),
+        *((b, "") for b in BASELINES),
+    ]
+    episodes = _csv(benchmark_run / "tiny" / "eval" / "episodes.csv")
+    for row in rows:
+        assert row["runs"] == "2"
+        label = f"dqn_s{row['training_seed']}" if row["controller"] == "dqn" else row["controller"]
+        delays = [float(e["delay"]) for e in episodes if e["controller"] == label]
+        assert len(delays) == 2 and math.isclose(float(row["delay_eval"]), sum(delays) / 2)
+        if row["controller"] == "dqn":  # RESCO's number: the best training episode
+            log = _csv(benchmark_run / "tiny" / "models" / f"s{row['training_seed']}" / "training.csv")
+            assert len(log) == 2
+            assert math.isclose(float(row["delay_best_episode"]), min(float(e["delay"]) for e in log))
+        else:
+            assert row["delay_best_episode"] == ""
+    assert len({r["delay_eval"] for r in rows}) > 3, "controllers differ"
+
+
+def test_report_and_curves(benchmark_run):
+    report = (benchmark_run / "report.md").read_text()
+    assert "## tiny" in report and "paired vs max_pressure" in report
+    assert "dqn over 2 training seeds" in report
+    assert (benchmark_run / "tiny" / "training.png").stat().st_size > 0
+
+
+def test_a_second_call_resumes_without_rework(benchmark_run, tiny_sumocfg, capsys):
+    before = (benchmark_run / "summary.csv").read_text()
+    model = benchmark_run / "tiny" / "models" / "s0" / "model.pt"
+    stamp = model.stat().st_mtime_ns
+    argv = ["--net", str(tiny_sumocfg), "--seeds", "0", "1", "--episodes", "2", "--runs", "2"]
+    assert main([*argv, "--out", str(benchmark_run), "--workers", "1", "--no-progress"]) == 0
+    assert (benchmark_run / "summary.csv").read_text() == before
+    assert model.stat().st_mtime_ns == stamp, "a finished model trains no further"
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--protocol", "sumo-rl"], "--protocol: unknown protocol 'sumo-rl'"),
+        (["--seeds", "0", "0"], "--seeds: distinct training seeds"),
+        (["--runs", "0"], "--runs must be an int >= 1"),
+        (["--net", "missing.sumocfg"], "missing.sumocfg"),
+    ],
+)
+def test_bad_arguments_are_named(argv, message, tiny_sumocfg, tmp_path, capsys):
+    base = {"--net": [str(tiny_sumocfg)], "--out": [str(tmp_path / "out")]}
+    for flag, *values in [argv]:
+        base[flag] = values
+    flat = [x for flag, values in base.items() for x in (flag, *values)]
+    assert main([*flat, "--no-progress"]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "out" / "summary.csv").exists()
