@@ -33,6 +33,7 @@ GRIDS: dict[str, dict[str, list]] = {
         "cycle_bounds": [[30.0, 60.0], [30.0, 120.0], [40.0, 90.0], [60.0, 150.0]],
         "min_green": [5.0, 10.0],
         "ring": ["paired", "split"],
+        "time_of_day": [False, True],  # one plan per period of constant demand (P4's three)
     },
     "actuated": {
         "max_gap": [2.0, 3.0, 5.0],
@@ -56,7 +57,7 @@ GRIDS: dict[str, dict[str, list]] = {
 PATTERNS = ("P1", "P2", "P3", "P4")
 _GREENS = {"min_green": 5.0, "max_green": 60.0, "ring": "paired"}
 DEFAULTS = {
-    "fixed": {"cycle_bounds": [30.0, 120.0], "min_green": 5.0, "ring": "paired"},
+    "fixed": {"cycle_bounds": [30.0, 120.0], "min_green": 5.0, "ring": "paired", "time_of_day": False},
     "actuated": {"max_gap": 5.0, "passing_time": 1.9, "detector_gap": 2.0, **_GREENS},
     "delay_based": {"min_time_loss": 1.0, "detector_range": 100.0, **_GREENS},
     "max_pressure": {"weighting": "link"},

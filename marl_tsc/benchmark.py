@@ -102,7 +102,13 @@ def _scenario_name(env: TrafficSignalEnv) -> str:
 
 
 def plan_benchmark(
-    preset: Preset, nets: Sequence[str], seeds: Sequence[int], out: Path, runs: int, episodes: int | None
+    preset: Preset,
+    nets: Sequence[str],
+    seeds: Sequence[int],
+    out: Path,
+    runs: int,
+    episodes: int | None,
+    progress: bool = False,
 ) -> tuple[list[ModelJob], list[EvaluationPlan], dict[str, str]]:
     """The models to train and the evaluations to run; every scenario is read (and refused with
     its reason) before anything is simulated. Returns jobs, plans and net -> scenario name."""
@@ -115,7 +121,16 @@ def plan_benchmark(
         labels = {f"{LEARNER}_s{seed}": f"{name}/{LEARNER}_s{seed}" for seed in seeds}
         for seed in seeds:
             folder = out / name / "models" / f"s{seed}"
-            config = training_config(preset, net, None, seed, folder / "model.pt", episodes=episodes)
+            config = training_config(
+                preset,
+                net,
+                None,
+                seed,
+                folder / "model.pt",
+                episodes=episodes,
+                progress=progress,
+                progress_position=len(jobs),
+            )
             jobs.append(ModelJob(labels[f"{LEARNER}_s{seed}"], config, folder / "training.csv"))
         plans.append(
             EvaluationPlan(
@@ -276,7 +291,7 @@ def benchmark(
         check_count("--episodes", episodes, 1)
     preset = load_preset(PROTOCOLS[protocol])
     out = output_folder(out)
-    jobs, plans, names = plan_benchmark(preset, nets, seeds, out, runs, episodes)
+    jobs, plans, names = plan_benchmark(preset, nets, seeds, out, runs, episodes, progress)
     study = run_study(
         jobs,
         plans,

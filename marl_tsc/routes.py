@@ -29,9 +29,9 @@ def _rate(flow: ET.Element, begin: float, end: float) -> float:
 
 
 def link_rates(
-    network: Network, route_files: tuple[Path, ...], horizon: float
+    network: Network, route_files: tuple[Path, ...], horizon: float, start: float = 0.0
 ) -> dict[tuple[str, int], float]:
-    """Mean arrival rate (veh/s over [0, horizon)) on every controlled link.
+    """Mean arrival rate (veh/s over [start, horizon), seconds) on every controlled link.
 
     A vehicle of a movement with several lanes (the two through lanes) is split evenly over
     them. Returns {(traffic light id, link index): rate}.
@@ -53,13 +53,14 @@ def link_rates(
                 edges = routes[element.get("route")]
             else:
                 edges = [e for e in (element.get("from"), element.get("to")) if e]
+            span = horizon - start
             if element.tag == "flow":
                 begin = float(element.get("begin", 0))
                 end = float(element.get("end", horizon))
-                overlap = max(0.0, min(end, horizon) - max(begin, 0.0))
-                demand[tuple(edges)] += _rate(element, begin, end) * overlap / horizon
-            elif float(element.get("depart", 0)) < horizon:
-                demand[tuple(edges)] += 1.0 / horizon
+                overlap = max(0.0, min(end, horizon) - max(begin, start))
+                demand[tuple(edges)] += _rate(element, begin, end) * overlap / span
+            elif start <= float(element.get("depart", 0)) < horizon:
+                demand[tuple(edges)] += 1.0 / span
 
     movement_links: dict[tuple[str, str], list[tuple[str, int]]] = defaultdict(list)
     for tls, junction in network.junctions.items():
@@ -74,3 +75,13 @@ def link_rates(
             for key in links:
                 rates[key] += rate / len(links)
     return rates
+
+
+def demand_changes(route_files: tuple[Path, ...], horizon: float) -> list[float]:
+    """The times (s) inside (0, horizon) at which some ``<flow>`` begins or ends: where the
+    arrival rates change (P4's peak: 600 and 1200)."""
+    times = set()
+    for path in route_files:
+        for flow in ET.parse(path).getroot().iter("flow"):
+            times |= {float(flow.get(k)) for k in ("begin", "end") if flow.get(k) is not None}
+    return sorted(t for t in times if 0 < t < horizon)

@@ -11,7 +11,9 @@ import pytest
 from generators.demand import Flow, write_routes
 from marl_tsc.controllers import BASELINES, ControllerError, make_controller
 from marl_tsc.controllers.programs import RING, FixedTime, webster_splits
+from marl_tsc.env import TrafficSignalEnv
 from marl_tsc.episode import run_episode
+from marl_tsc.routes import demand_changes, link_rates
 from marl_tsc.scenario import resolve
 from marl_tsc.signal import paper_phases
 from marl_tsc.sim import LaneReading, Simulation
@@ -46,6 +48,40 @@ def test_fixed_time_splits_are_proportional_to_the_served_rates():
     assert sum(plan["greens"]) == plan["cycle"] - lost
     exact = np.array(plan["flow_ratios"]) / 0.56 * (plan["cycle"] - lost)
     assert np.all(np.abs(np.array(plan["greens"]) - exact) < 1.0)
+
+
+def test_time_of_day_plans_follow_p4s_periods_and_sumo_switches_them():
+    network = read_network(SINGLE / "single.net.xml")
+    routes = (SINGLE / "P4.rou.xml",)
+    assert demand_changes(routes, 1800) == [600.0, 1200.0]
+    periods = FixedTime(time_of_day=True).period_plans(network, routes, 3, 1800)
+    assert [start for start, _ in periods] == [0.0, 600.0, 1200.0]
+    ratios = [plans["C"]["flow_ratios"] for _, plans in periods]
+    mean = FixedTime().plan(network, routes)["C"]["flow_ratios"]
+    assert ratios[0] != ratios[1] != ratios[2]
+    assert ratios[0] != mean
+    whole = link_rates(network, routes, 1800)
+    thirds = [link_rates(network, routes, end, start) for start, end in ((0, 600), (600, 1200), (1200, 1800))]
+    assert {k: np.mean([t[k] for t in thirds]) for k in whole} == pytest.approx(whole)  # rates are linear
+    # P4's peaks (W through 0-600 s, E through 1200-1800 s) get a longer EW_through green
+    # (ring position 3) than the mean plan gives it; the calm middle period does not
+    mean_green = FixedTime().plan(network, routes)["C"]["greens"][3]
+    assert [plans["C"]["greens"][3] > mean_green for _, plans in periods] == [True, False, True]
+    env = TrafficSignalEnv(net="single", demand="P4", horizon=1300)
+    options = FixedTime(time_of_day=True).env_options(env.scenario, env.network, {})
+    env = TrafficSignalEnv(net="single", demand="P4", horizon=1300, **options)
+    env.reset(seed=1)
+    programs = {}
+    while env.agents:
+        programs.setdefault(env.simulation.api.trafficlight.getProgram("C"), env.simulation.time())
+        env.step({"C": 0})
+    assert list(programs) == ["marl_tsc", "marl_tsc_1", "marl_tsc_2"]
+    assert 600 < programs["marl_tsc_1"] <= 610 and 1200 < programs["marl_tsc_2"] <= 1210
+    # constant demand: one period, the same program as without time of day
+    p1 = TrafficSignalEnv(net="single", demand="P1")
+    assert FixedTime(time_of_day=True).env_options(p1.scenario, p1.network, {}) == FixedTime().env_options(
+        p1.scenario, p1.network, {}
+    )
 
 
 def test_webster_split_respects_min_green_and_bounds():

@@ -30,6 +30,7 @@ networks) they cycle through the green phases of the junction's own program, in 
 from __future__ import annotations
 
 import hashlib
+import itertools
 import math
 import os
 import xml.etree.ElementTree as ET
@@ -39,7 +40,7 @@ from typing import Any
 from marl_tsc.controllers.base import ControllerError, HoldController
 from marl_tsc.env import DEFAULT_HORIZON, EnvOptions, episode_length
 from marl_tsc.files import atomic_write
-from marl_tsc.routes import link_rates
+from marl_tsc.routes import demand_changes, link_rates
 from marl_tsc.scenario import Scenario
 from marl_tsc.signal import (
     NETWORK_PROGRAM,
@@ -89,6 +90,49 @@ def programmable(network: Network, ring: str = "paired") -> list[str]:
     return [tls for tls, junction in network.junctions.items() if len(cycle_phases(junction, ring)) >= 2]
 
 
+def _add_logic(
+    root: ET.Element,
+    junction: SignalJunction,
+    kind: str,
+    program_id: str,
+    timings: list[tuple[float, float, float]],
+    yellow: int,
+    params: dict[str, str],
+    offset: float,
+    ring: str,
+) -> None:
+    """One ``<tlLogic>``: the :func:`cycle_phases` of ``junction`` with ``timings`` (duration,
+    minDur, maxDur in seconds), each followed by ``yellow`` seconds of yellow."""
+    phases = cycle_phases(junction, ring)
+    logic = ET.SubElement(
+        root,
+        "tlLogic",
+        {"id": junction.id, "type": kind, "programID": program_id, "offset": f"{offset:g}"},
+    )
+    for key, value in params.items():
+        ET.SubElement(logic, "param", {"key": key, "value": value})
+    for k, (phase, (duration, min_dur, max_dur)) in enumerate(zip(phases, timings, strict=True)):
+        attrs = {"duration": f"{duration:g}", "state": phase.state(junction.n_links)}
+        if kind != "static":
+            attrs |= {"minDur": f"{min_dur:g}", "maxDur": f"{max_dur:g}"}
+        ET.SubElement(logic, "phase", attrs)
+        if yellow > 0:
+            following = phases[(k + 1) % len(phases)]
+            state = transition_state(phase, following, junction.n_links)
+            ET.SubElement(logic, "phase", {"duration": str(yellow), "state": state})
+
+
+def _write_additional(root: ET.Element, kind: str) -> Path:
+    """Write ``root`` to a cache file named by its content hash (atomically, so parallel workers
+    can share it); returns the path."""
+    ET.indent(root, space="    ")
+    data = ET.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
+    path = _cache_dir() / f"{kind}-{hashlib.sha256(data).hexdigest()[:16]}.add.xml"
+    if not path.exists():
+        atomic_write(path, lambda tmp: tmp.write_bytes(data))
+    return path
+
+
 def write_program(
     network: Network,
     kind: str,
@@ -107,30 +151,33 @@ def write_program(
     """
     root = ET.Element("additional")
     for tls, timings in greens.items():
-        junction = network.junctions[tls]
-        phases = cycle_phases(junction, ring)
-        logic = ET.SubElement(
-            root,
-            "tlLogic",
-            {"id": tls, "type": kind, "programID": PROGRAM_ID, "offset": f"{(offsets or {}).get(tls, 0):g}"},
-        )
-        for key, value in params.items():
-            ET.SubElement(logic, "param", {"key": key, "value": value})
-        for k, (phase, (duration, min_dur, max_dur)) in enumerate(zip(phases, timings, strict=True)):
-            attrs = {"duration": f"{duration:g}", "state": phase.state(junction.n_links)}
-            if kind != "static":
-                attrs |= {"minDur": f"{min_dur:g}", "maxDur": f"{max_dur:g}"}
-            ET.SubElement(logic, "phase", attrs)
-            if yellow > 0:
-                following = phases[(k + 1) % len(phases)]
-                state = transition_state(phase, following, junction.n_links)
-                ET.SubElement(logic, "phase", {"duration": str(yellow), "state": state})
-    ET.indent(root, space="    ")
-    data = ET.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
-    path = _cache_dir() / f"{kind}-{hashlib.sha256(data).hexdigest()[:16]}.add.xml"
-    if not path.exists():
-        atomic_write(path, lambda tmp: tmp.write_bytes(data))
-    return path
+        offset = (offsets or {}).get(tls, 0.0)
+        _add_logic(root, network.junctions[tls], kind, PROGRAM_ID, timings, yellow, params, offset, ring)
+    return _write_additional(root, kind)
+
+
+def write_time_of_day_program(
+    network: Network,
+    periods: list[tuple[float, dict[str, list[tuple[float, float, float]]]]],
+    yellow: int,
+    ring: str = "paired",
+) -> Path:
+    """Time-of-day plans: ``periods`` holds (start s, greens per light as for
+    :func:`write_program`) in time order, the first starting at the episode's begin. Period k
+    is program ``marl_tsc`` (k = 0) or ``marl_tsc_{k}``; a SUMO WAUT per light switches to it
+    at its start (simulation time), as a controller's time-of-day plan would."""
+    root = ET.Element("additional")
+    for k, (_, greens) in enumerate(periods):
+        for tls, timings in greens.items():
+            program = PROGRAM_ID if k == 0 else f"{PROGRAM_ID}_{k}"
+            _add_logic(root, network.junctions[tls], "static", program, timings, yellow, {}, 0.0, ring)
+    for tls in periods[0][1]:
+        waut = ET.SubElement(root, "WAUT", {"id": f"{tls}_tod", "refTime": "0", "startProg": PROGRAM_ID})
+        for k, (start, _) in enumerate(periods[1:], start=1):
+            ET.SubElement(waut, "wautSwitch", {"time": f"{start:g}", "to": f"{PROGRAM_ID}_{k}"})
+    for tls in periods[0][1]:
+        ET.SubElement(root, "wautJunction", {"wautID": f"{tls}_tod", "junctionID": tls})
+    return _write_additional(root, "static-tod")
 
 
 def webster_splits(
@@ -181,6 +228,10 @@ class FixedTime(HoldController):
             fixed-time plan sees only their episode mean); None (default): the env's episode.
         ring: the phase sequence on the paper's layout (:data:`RINGS`): ``"paired"`` (default)
             or ``"split"`` (one approach at a time).
+        time_of_day: False (default): one plan from the episode's mean rates. True: one plan
+            per period in which the demand is constant (periods end where a route file's flow
+            begins or ends, e.g. P4's 0-600, 600-1200, 1200-1800 s), switched by SUMO at the
+            period's start, as practitioners run time-of-day plans.
     """
 
     name = "fixed"
@@ -192,10 +243,14 @@ class FixedTime(HoldController):
         cycle_bounds: tuple[float, float] = (30.0, 120.0),
         horizon: float | None = None,
         ring: str = "paired",
+        time_of_day: bool = False,
     ) -> None:
         if ring not in RINGS:
             raise ControllerError(f"{self.name}: unknown ring {ring!r}; expected one of {list(RINGS)}")
+        if not isinstance(time_of_day, bool):
+            raise ControllerError(f"{self.name}: time_of_day must be true or false, got {time_of_day!r}")
         self.ring = ring
+        self.time_of_day = time_of_day
         self.yellow = yellow
         self.min_green = min_green
         self.cycle_bounds = cycle_bounds
@@ -209,7 +264,11 @@ class FixedTime(HoldController):
         yellow and episodes of ``horizon`` s (the controller's own values when it has them)."""
         yellow = self.yellow if self.yellow is not None else yellow
         horizon = self.horizon if self.horizon is not None else horizon
-        rates = link_rates(network, tuple(route_files), horizon)
+        return self._webster(network, link_rates(network, tuple(route_files), horizon), yellow)
+
+    def _webster(
+        self, network: Network, rates: dict[tuple[str, int], float], yellow: int
+    ) -> dict[str, dict[str, Any]]:
         plans = {}
         for tls, junction in network.junctions.items():
             ratios = []
@@ -227,11 +286,33 @@ class FixedTime(HoldController):
         if not all(is_paper_layout(j) for j in network.junctions.values()):
             return {"sumo_program": NETWORK_PROGRAM}
         yellow = env_yellow(self.yellow, options)
+        horizon = self.horizon if self.horizon is not None else episode_length(scenario, options)
+        if self.time_of_day:
+            periods = self.period_plans(network, scenario.route_files, yellow, horizon)
+            if len(periods) > 1:
+                timed = [
+                    (start, {tls: [(g, g, g) for g in plan["greens"]] for tls, plan in plans.items()})
+                    for start, plans in periods
+                ]
+                path = write_time_of_day_program(network, timed, yellow, self.ring)
+                return {"sumo_program": PROGRAM_ID, "additional_files": (str(path),)}
         plans = self.plan(network, scenario.route_files, yellow, episode_length(scenario, options))
         greens = {tls: [(g, g, g) for g in plan["greens"]] for tls, plan in plans.items()}
         offsets = {tls: plan.get("offset", 0.0) for tls, plan in plans.items()}
         path = write_program(network, "static", greens, yellow, {}, offsets, self.ring)
         return {"sumo_program": PROGRAM_ID, "additional_files": (str(path),)}
+
+    def period_plans(
+        self, network: Network, route_files: tuple, yellow: int, horizon: float
+    ) -> list[tuple[float, dict[str, dict[str, Any]]]]:
+        """(start s, the :meth:`plan` of the demand of [start, end)) for every period of constant demand in
+        [0, horizon): the periods end where a flow begins or ends
+        (:func:`marl_tsc.routes.demand_changes`)."""
+        bounds = [0.0, *demand_changes(tuple(route_files), horizon), float(horizon)]
+        return [
+            (start, self._webster(network, link_rates(network, tuple(route_files), end, start), yellow))
+            for start, end in itertools.pairwise(bounds)
+        ]
 
 
 class GreenWave(FixedTime):
@@ -252,6 +333,8 @@ class GreenWave(FixedTime):
         odd = [tls for tls, j in network.junctions.items() if not is_paper_layout(j)]
         if self.ring != "paired":
             raise ControllerError("green_wave times the paired ring's EW_through; give ring='paired'")
+        if self.time_of_day:
+            raise ControllerError("green_wave has one coordinated plan; time_of_day is for fixed")
         if odd:
             raise ControllerError(
                 f"green_wave needs the paper's junction layout everywhere; {odd} lack it (use fixed)"
