@@ -17,7 +17,9 @@ is the env's own overhead, env / raw is what the issue's ratio asks for.
 ``SumoEnvironment`` in its native multi-agent API on libsumo (``LIBSUMO_AS_TRACI=1``), uniformly
 random actions, the same files, seed, horizon, decision interval and yellow time, its default
 observation, reward and info, constructed outside the timer; its ``num_seconds`` is a duration after
-``begin_time``. Every mode's simulated seconds are read from its own clock and asserted equal (within
+``begin_time``. ``--timing fixed_step`` gives the env sumo-rl's step semantics (every step
+``delta`` s, the yellow inside it), so both make the same number of decisions. Every mode's
+simulated seconds are read from its own clock and asserted equal (within
 one decision step). ``--same-traffic``: the lights run the network's own programs in both envs.
 A ``.sumocfg`` network runs from its own begin time. Reports simulated
 seconds per wall second, decisions per second (agent decisions), both ratios, and the peak
@@ -60,6 +62,7 @@ def measure(task: dict) -> dict:
     demand = "P1" if is_named(task["net"]) else None
     timing = {"delta": task["delta"], "yellow": task["yellow"], "phases": task["phases"]}
     timing["backend"] = task.get("backend", "libsumo")
+    timing["timing"] = task.get("timing", "paper")
     if task.get("same_traffic"):
         timing["sumo_program"] = "network"  # the network's own programs run the lights: same traffic
     env = TrafficSignalEnv(net=task["net"], demand=demand, horizon=task["horizon"], **timing)
@@ -169,6 +172,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sumo-rl", action="store_true", help="also time sumo-rl's env (if installed)")
     parser.add_argument("--backend", default="libsumo", help="the env's SUMO client: libsumo or traci")
     parser.add_argument(
+        "--timing",
+        default="paper",
+        help="the env's timing: paper, or fixed_step (every step delta s, yellow inside: sumo-rl's and "
+        "RESCO's semantics)",
+    )
+    parser.add_argument(
         "--same-traffic",
         action="store_true",
         help="both envs run the network's own programs (marl_tsc sumo_program='network', sumo-rl "
@@ -188,6 +197,7 @@ def main(argv: list[str] | None = None) -> int:
             "phases": args.phases,
             "same_traffic": args.same_traffic,
             "backend": args.backend,
+            "timing": args.timing,
             "out": str(args.out),
         }
         for net in args.nets
@@ -231,7 +241,8 @@ def main(argv: list[str] | None = None) -> int:
             line += f" {rates[0]} | {rates[1]} | {spread(speedup, '.2f')} |"
         lines.append(line)
     traffic = "the network's own programs (same traffic)" if args.same_traffic else "random phases"
-    text = "\n".join(lines) + f"\n\nMedian [min, max] over repeats; lights: {traffic}.\n"
+    note = f"Median [min, max] over repeats; lights: {traffic}; env timing {args.timing}."
+    text = "\n".join(lines) + f"\n\n{note}\n"
     write_text(args.out / "speed.md", text)
     print(text)
     return 0

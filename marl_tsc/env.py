@@ -308,6 +308,8 @@ class TrafficSignalEnv(ParallelEnv):
         )
         self._observe = OBSERVATIONS[self.options.observation](self.layout)
         self._reward = REWARDS[self.options.reward]
+        reads = {*getattr(self._observe, "reads", ()), *getattr(self._reward, "reads", ())}
+        self._read_waiting = "waiting" in reads  # one more read per lane, only when used
         observation_space = self._observe.space()
         self.observation_spaces = {a: observation_space for a in self.possible_agents}
         self.action_spaces = {a: spaces.Discrete(self.layout.max_actions) for a in self.possible_agents}
@@ -373,7 +375,7 @@ class TrafficSignalEnv(ParallelEnv):
         self._metrics = EpisodeMetrics(n_lanes=self.layout.n_incoming)
         self._returns = dict.fromkeys(self.possible_agents, 0.0)  # per agent, for infos["episode"]
         self._decisions = 0
-        self._reading = self._sim.read_lanes()
+        self._reading = self._sim.read_lanes(self._read_waiting)
         self.agents = list(self.possible_agents)
         self._state = self._snapshot()
         observations = self._observations(self._state)
@@ -440,7 +442,7 @@ class TrafficSignalEnv(ParallelEnv):
                 machine.tick(float(max(0, elapsed - green_from[agent])))
 
     def _finish_step(self) -> tuple[dict, dict, dict, dict, dict]:
-        self._reading = self._sim.read_lanes()
+        self._reading = self._sim.read_lanes(self._read_waiting)
         previous, self._state = self._state, self._snapshot()
         observations = self._observations(self._state)
         reward_values = self._reward(previous, self._state)
@@ -587,6 +589,9 @@ class TrafficSignalEnv(ParallelEnv):
             time_in_phase=np.fromiter(
                 (m.time_in_phase for m in machines), dtype=np.float32, count=len(machines)
             ),
+            waiting=None
+            if self._reading.waiting is None
+            else self.layout.gather(self._reading.waiting).astype(np.float32),
         )
 
     def _observations(self, state: TrafficState) -> dict[str, np.ndarray]:

@@ -29,9 +29,11 @@ def register_observation(name: str) -> Callable[[type[Observation]], type[Observ
 
 
 class Observation:
-    """Base class: subclasses set ``space`` in ``__init__`` and implement ``__call__``."""
+    """Base class: subclasses set ``space`` in ``__init__`` and implement ``__call__``;
+    ``reads`` names the optional parts of the state they use (``"waiting"``)."""
 
     name = ""
+    reads: tuple[str, ...] = ()
 
     def __init__(self, layout: AgentLayout) -> None:
         self.layout = layout
@@ -184,3 +186,37 @@ class QueueMovingAndPhaseObservation(Observation):
         phase = np.eye(self.layout.max_actions, dtype=np.float32)[state.phase]
         minutes = (state.time_in_phase / 60.0).astype(np.float32)[:, None]
         return np.concatenate([halting, moving, phase, minutes], axis=1)
+
+
+@register_observation("queue_moving_wait_phase")
+class QueueMovingWaitAndPhaseObservation(QueueMovingAndPhaseObservation):
+    """``queue_moving_phase`` with each incoming lane's waiting time.
+
+    ## Description
+    After the halting and moving vehicles per lane, the minutes the vehicles on each incoming
+    lane have waited (SUMO's lane waiting time / 60): how long a queue has stood, which its
+    length does not say. Then the phase and its time in green, as in ``queue_moving_phase``.
+
+    ## Observation Space
+    ``Box(0, inf, shape=(3 * max_lanes + max_actions + 1,), float32)``.
+
+    | index                             | meaning                                   | unit     |
+    |-----------------------------------|-------------------------------------------|----------|
+    | 0 .. max_lanes-1                  | halting vehicles per incoming lane        | vehicles |
+    | max_lanes .. 2*max_lanes-1        | moving vehicles per incoming lane         | vehicles |
+    | 2*max_lanes .. 3*max_lanes-1      | waiting time per incoming lane / 60       | minutes  |
+    | 3*max_lanes .. +max_actions-1     | 1 for the current phase, else 0           | -        |
+    | last                              | time in the current green / 60            | minutes  |
+    """
+
+    reads = ("waiting",)
+
+    def space(self) -> spaces.Box:
+        width = 3 * self.layout.max_lanes + self.layout.max_actions + 1
+        return spaces.Box(0.0, np.inf, shape=(width,), dtype=np.float32)
+
+    def __call__(self, state: TrafficState) -> np.ndarray:
+        base = super().__call__(state)
+        lanes = 2 * self.layout.max_lanes
+        wait = (state.waiting / 60.0).astype(np.float32)
+        return np.concatenate([base[:, :lanes], wait, base[:, lanes:]], axis=1)

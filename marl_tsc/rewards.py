@@ -59,3 +59,24 @@ def negative_queue(previous: TrafficState, state: TrafficState) -> np.ndarray:
     """
     del previous
     return (-state.total_halting).astype(np.float32)
+
+
+@register_reward("neg_wait")
+def negative_wait(previous: TrafficState, state: TrafficState) -> np.ndarray:
+    """Minus the waiting time on the agent's incoming lanes after the action.
+
+    ## Reward
+    ``R_t = -W_{t+1}``: minus the seconds the vehicles on the agent's incoming lanes have been
+    waiting (SUMO's lane waiting time, summed over the lanes) at the next decision step. Units:
+    seconds. A vehicle's weight grows with its wait, so a starved movement costs more the
+    longer it is starved (a queue count weighs every waiting vehicle alike). Close to RESCO's
+    ``wait`` reward (which also clips and normalises). Not the paper's reward.
+
+    Returns:
+        float32 array of shape (n_agents,).
+    """
+    del previous
+    return (-state.waiting.sum(axis=1)).astype(np.float32)
+
+
+negative_wait.reads = ("waiting",)

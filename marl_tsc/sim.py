@@ -142,11 +142,15 @@ class LaneReading:
         time: simulation time in seconds.
         halting: halting vehicles (speed <= 0.1 m/s) per lane, shape (n_lanes,), int64.
         vehicles: vehicles per lane, shape (n_lanes,), int64.
+        waiting: seconds the vehicles on each lane have been waiting (SUMO's lane waiting
+            time: the sum over its vehicles of the time since each last moved), shape
+            (n_lanes,), float64; None unless asked for (one more read per lane).
     """
 
     time: float
     halting: np.ndarray
     vehicles: np.ndarray
+    waiting: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -328,13 +332,17 @@ class Simulation:
             collisions=int(sim.get(VAR_COLLIDING_VEHICLES_NUMBER, 0)),
         )
 
-    def read_lanes(self) -> LaneReading:
-        """Halting and vehicle counts of every lane in ``config.lanes`` (at decision steps)."""
+    def read_lanes(self, waiting: bool = False) -> LaneReading:
+        """Halting and vehicle counts of every lane in ``config.lanes`` (at decision steps), and
+        their waiting times when ``waiting``."""
         lane = self._api().lane
         lanes = self.config.lanes
         halting = np.fromiter(map(lane.getLastStepHaltingNumber, lanes), dtype=np.int64, count=len(lanes))
         vehicles = np.fromiter(map(lane.getLastStepVehicleNumber, lanes), dtype=np.int64, count=len(lanes))
-        return LaneReading(time=self.time(), halting=halting, vehicles=vehicles)
+        waits = None
+        if waiting:
+            waits = np.fromiter(map(lane.getWaitingTime, lanes), dtype=np.float64, count=len(lanes))
+        return LaneReading(time=self.time(), halting=halting, vehicles=vehicles, waiting=waits)
 
     def time(self) -> float:
         """Current simulation time in seconds."""

@@ -87,6 +87,9 @@ class TrafficState:
         vehicles: shape (n_agents, max_lanes), float32; vehicles per incoming lane.
         phase: shape (n_agents,), int; index of the current green phase.
         time_in_phase: shape (n_agents,), float32; seconds since the current green began.
+        waiting: shape (n_agents, max_lanes), float32; seconds the vehicles on each incoming
+            lane have waited (:attr:`marl_tsc.sim.LaneReading.waiting`); None unless the
+            observation or reward reads it (``reads = ("waiting",)``).
     """
 
     time: float
@@ -94,6 +97,7 @@ class TrafficState:
     vehicles: np.ndarray
     phase: np.ndarray
     time_in_phase: np.ndarray
+    waiting: np.ndarray | None = None
 
     @property
     def total_halting(self) -> np.ndarray:

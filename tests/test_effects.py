@@ -81,6 +81,24 @@ def test_neg_queue_reward_is_minus_the_halting_vehicles_read_in_sumo(make_env):
     assert seen > 5
 
 
+def test_waiting_reward_and_observation_are_sumos_lane_waiting_times(make_env):
+    env = make_env(horizon=300, reward="neg_wait", observation="queue_moving_wait_phase")
+    assert env.observation_space("C").shape == (3 * 12 + 8 + 1,)
+    env.reset(seed=2)
+    api, seen = env.simulation.api, 0
+    while env.agents:
+        obs, rewards, _, _, _ = env.step({"C": 0})  # one phase: the other approaches wait
+        if not env.agents:
+            break
+        waits = [api.lane.getWaitingTime(lane) for lane in LANES]
+        assert rewards["C"] == pytest.approx(-sum(waits), rel=1e-5)
+        assert obs["C"][24:36] == pytest.approx(np.array(waits) / 60, rel=1e-5)
+        seen += sum(waits) > 0
+    assert seen > 5
+    plain = make_env(horizon=60)
+    assert not plain._read_waiting, "the default observation and reward do not pay for the read"
+
+
 def test_time_to_teleport_takes_effect(make_env):
     def teleports(seconds):
         env = make_env(horizon=400, time_to_teleport=seconds)
