@@ -46,6 +46,8 @@ PROTOCOLS = {"resco": "resco"}
 """Protocol name -> the preset that fixes its env, learner and training budget."""
 
 BASELINES = ("max_pressure", "fixed", "actuated", "lqf", "delay_based")
+PROTOCOL_OPTIONS = ("delta", "yellow", "timing", "time_to_teleport", "horizon", "phases")
+"""Env options a protocol fixes: a learner's preset may change anything else."""
 REFERENCE = "max_pressure"
 LEARNER = "dqn"
 
@@ -109,6 +111,7 @@ def plan_benchmark(
     runs: int,
     episodes: int | None,
     progress: bool = False,
+    baselines: tuple[str, ...] = BASELINES,
 ) -> tuple[list[ModelJob], list[EvaluationPlan], dict[str, str]]:
     """The models to train and the evaluations to run; every scenario is read (and refused with
     its reason) before anything is simulated. Returns jobs, plans and net -> scenario name."""
@@ -179,10 +182,12 @@ def _fmt(value: Any, digits: int = 1) -> str:
     )
 
 
-def report(study: Study, names: dict[str, str], rows: list[dict], preset: Preset, out: Path) -> str:
+def report(
+    study: Study, names: dict[str, str], rows: list[dict], preset: Preset, out: Path, protocol: str = "resco"
+) -> str:
     """The benchmark's Markdown report (module docstring); writes the training curves."""
     lines = [
-        f"# Benchmark: protocol of preset `{preset.name}`",
+        f"# Benchmark: protocol `{protocol}`, learner preset `{preset.name}`",
         "",
         "Delay: time loss + departure delay per scheduled vehicle (s/veh). `delay_eval`: mean over the "
         "evaluation runs [95% CI] (common random numbers; learner: the validation-selected model of each "
@@ -271,6 +276,8 @@ def benchmark(
     out: Path,
     protocol: str = "resco",
     *,
+    preset: str | Path | None = None,
+    baselines: Sequence[str] = BASELINES,
     episodes: int | None = None,
     runs: int = 20,
     workers: int | None = None,
@@ -279,7 +286,11 @@ def benchmark(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Run the benchmark (module docstring); returns the summary rows and file paths. Every
-    argument and scenario is checked before anything is simulated."""
+    argument and scenario is checked before anything is simulated.
+
+    ``preset``: another learner under the protocol (a preset whose ``[env]`` keeps the
+    protocol's delta, yellow, timing and teleports: an ablation); ``baselines``: the baselines
+    to run (default all of :data:`BASELINES`)."""
     if protocol not in PROTOCOLS:
         raise ValueError(f"--protocol: unknown protocol {protocol!r}; expected one of {sorted(PROTOCOLS)}")
     if not nets:
@@ -289,13 +300,25 @@ def benchmark(
     check_count("--runs", runs, 1)
     if episodes is not None:
         check_count("--episodes", episodes, 1)
-    preset = load_preset(PROTOCOLS[protocol])
+    unknown = sorted(set(baselines) - set(BASELINES))
+    if unknown:
+        raise ValueError(f"--baselines: unknown {unknown}; expected some of {list(BASELINES)}")
+    if REFERENCE not in baselines:
+        raise ValueError(f"--baselines: the paired comparisons need {REFERENCE}; add it")
+    protocol_preset = load_preset(PROTOCOLS[protocol])
+    learner = load_preset(preset) if preset is not None else protocol_preset
+    fixed = {k: protocol_preset.env.get(k) for k in PROTOCOL_OPTIONS}
+    changed = {k: learner.env.get(k) for k in PROTOCOL_OPTIONS if learner.env.get(k) != fixed[k]}
+    if changed:
+        raise ValueError(
+            f"--preset {learner.path}: protocol {protocol!r} fixes {fixed}; the preset changes {changed}"
+        )
     out = output_folder(out)
-    jobs, plans, names = plan_benchmark(preset, nets, seeds, out, runs, episodes, progress)
+    jobs, plans, names = plan_benchmark(learner, nets, seeds, out, runs, episodes, progress, tuple(baselines))
     study = run_study(
         jobs,
         plans,
-        env_options=preset.env,
+        env_options=learner.env,
         workers=workers,
         backend=backend,
         address=address,
@@ -307,7 +330,7 @@ def benchmark(
         for row in summary_rows(name, evaluation, study.trained, plan.controllers)
     ]
     summary = write_csv(out / "summary.csv", rows, SUMMARY_COLUMNS)
-    report_file = write_text(out / "report.md", report(study, names, rows, preset, out))
+    report_file = write_text(out / "report.md", report(study, names, rows, learner, out, protocol))
     return {"rows": rows, "summary": summary, "report": report_file, "wall_s": study.wall_s}
 
 
@@ -329,6 +352,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--episodes", type=int, default=None, help="training episodes (default: the protocol's)"
     )
     parser.add_argument("--runs", type=int, default=20, help="evaluation runs per controller (default 20)")
+    parser.add_argument(
+        "--preset",
+        default=None,
+        help="another learner under the protocol (a .toml path; default: the protocol's)",
+    )
+    parser.add_argument(
+        "--baselines",
+        nargs="+",
+        default=list(BASELINES),
+        help=f"baselines to run (default {' '.join(BASELINES)})",
+    )
     add_arguments(parser)
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
@@ -338,6 +372,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.seeds,
             args.out,
             args.protocol,
+            preset=args.preset,
+            baselines=args.baselines,
             episodes=args.episodes,
             runs=args.runs,
             workers=args.workers,

@@ -70,6 +70,7 @@ def test_summary_has_every_controller_and_training_seed(benchmark_run):
 def test_report_and_curves(benchmark_run):
     report = (benchmark_run / "report.md").read_text()
     assert "## tiny" in report and "paired vs max_pressure" in report
+    assert "protocol `resco`, learner preset `resco`" in report
     assert "dqn over 2 training seeds" in report
     assert (benchmark_run / "tiny" / "training.png").stat().st_size > 0
 
@@ -91,6 +92,9 @@ def test_a_second_call_resumes_without_rework(benchmark_run, tiny_sumocfg, capsy
         (["--seeds", "0", "0"], "--seeds: distinct training seeds"),
         (["--runs", "0"], "--runs must be an int >= 1"),
         (["--net", "missing.sumocfg"], "missing.sumocfg"),
+        (["--baselines", "fixed"], "--baselines: the paired comparisons need max_pressure"),
+        (["--baselines", "max_pressure", "sotl"], "--baselines: unknown ['sotl']"),
+        (["--preset", "experiments/presets/robust.toml"], "protocol 'resco' fixes"),
     ],
 )
 def test_bad_arguments_are_named(argv, message, tiny_sumocfg, tmp_path, capsys):
