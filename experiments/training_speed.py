@@ -6,7 +6,9 @@ For each ``actors`` value K, in a fresh process: train ``episodes`` episodes of 
 ``robust`` (K = 0: the simulation in the learner's process; K >= 1: K actor processes,
 :mod:`marl_tsc.rollouts`). Timed inside the learner: SUMO stepping (``Simulation.step``, only
 in-process), the batched forward pass choosing actions (``Learner.act``) and the learning steps
-(``learn_step``); the rest is env bookkeeping, replay and (K >= 1) waiting for actors. Reports
+(``learn_step``); the rest is env bookkeeping, replay and (K >= 1) waiting for actors.
+``--overlap`` adds each K >= 1 with ``overlap_learning`` (the learning step runs while the
+actors simulate). Reports
 wall time, simulated seconds per wall second, agent decisions per second and the fractions.
 Writes ``training_speed.csv`` and ``training_speed.md``.
 """
@@ -57,6 +59,7 @@ def measure(task: dict) -> dict:
         env_options=options,
         dqn=replace(spec.dqn),
         actors=task["actors"],
+        overlap_learning=task.get("overlap", False),
     )
     start = time.perf_counter()
     agent = training.train(config)
@@ -88,28 +91,50 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--actors", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("results/training_speed"))
+    parser.add_argument(
+        "--overlap",
+        action="store_true",
+        help="also time each K >= 1 with overlap_learning (learn while actors step)",
+    )
     args = parser.parse_args(argv)
-    tasks = [
-        {"net": args.net, "episodes": args.episodes, "horizon": args.horizon, "actors": k, "seed": args.seed}
-        for k in args.actors
-    ]
+    base = {"net": args.net, "episodes": args.episodes, "horizon": args.horizon, "seed": args.seed}
+    tasks = [{**base, "actors": k, "overlap": False} for k in args.actors]
+    if args.overlap:
+        tasks += [{**base, "actors": k, "overlap": True} for k in args.actors if k >= 1]
     context = multiprocessing.get_context("spawn")
     # one fresh (non-daemonic: it may start actor processes) process per measurement
     with ProcessPoolExecutor(1, mp_context=context, max_tasks_per_child=1) as pool:
         rows = list(pool.map(measure, tasks))
     write_csv(args.out / "training_speed.csv", rows)
     lines = [
-        "| actors | agents | wall s | sim-s/s | decisions/s | updates | in SUMO step | act | learn |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| actors | overlap | agents | wall s | sim-s/s | decisions/s | updates | in SUMO step "
+        "| act | learn |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
+    inline = next((r for r in rows if r["actors"] == 0), None)
+    # SUMO seconds per simulated second, measured in-process, carried to the actor rows
+    per_second = (
+        inline["sumo_fraction"] * inline["wall_s"] / (inline["sim_s_per_s"] * inline["wall_s"])
+        if inline
+        else None
+    )
     for r in rows:
-        sumo = f"{r['sumo_fraction']:.0%}" if r["actors"] == 0 else "(in actors)"
+        if r["actors"] == 0:
+            sumo = f"{r['sumo_fraction']:.0%}"
+        elif per_second is not None:
+            sumo = f"~{per_second * r['sim_s_per_s']:.0%} (estimated)"
+        else:
+            sumo = "(in actors)"
         lines.append(
-            f"| {r['actors']} | {r['agents']} | {r['wall_s']:.1f} | {r['sim_s_per_s']:.0f} | "
-            f"{r['decisions_per_s']:.0f} | {r['updates']} | {sumo} | {r['act_fraction']:.0%} | "
-            f"{r['learn_fraction']:.0%} |"
+            f"| {r['actors']} | {'yes' if r['overlap'] else 'no'} | {r['agents']} | {r['wall_s']:.1f} | "
+            f"{r['sim_s_per_s']:.0f} | {r['decisions_per_s']:.0f} | {r['updates']} | {sumo} | "
+            f"{r['act_fraction']:.0%} | {r['learn_fraction']:.0%} |"
         )
-    text = "\n".join(lines) + "\n"
+    note = (
+        "In SUMO step for actor rows: the in-process run's SUMO seconds per simulated second times "
+        "the row's simulated seconds per wall second (the actors' own stepping is not timed)."
+    )
+    text = "\n".join(lines) + f"\n\n{note}\n"
     write_text(args.out / "training_speed.md", text)
     print(text)
     return 0

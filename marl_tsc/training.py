@@ -59,6 +59,9 @@ class TrainConfig:
             disjoint from evaluation seeds) and keep the model with the lowest mean
             ``validation_metric`` in :func:`~marl_tsc.learner.best_checkpoint`; 0: no
             validation (the model to use is the last one).
+        overlap_learning: learn while the envs simulate (:func:`run_training`); pays off with
+            ``actors`` >= 1 (the simulation then runs in other processes); changes the order of
+            sampling and storing, so results differ from the default.
         validation_metric: the metric of :mod:`marl_tsc.metrics` model selection minimises:
             ``"avg_queue"`` (veh/lane; the paper studies; log column ``validation_queue``) or,
             e.g., ``"delay"`` (s/veh; the RESCO protocol; log column ``validation_delay``).
@@ -81,6 +84,7 @@ class TrainConfig:
     validate_every: int = 0
     validation_runs: int = 5
     validation_metric: str = "avg_queue"
+    overlap_learning: bool = False
 
     @property
     def validation_column(self) -> str:
@@ -193,6 +197,7 @@ def run_identity(config: TrainConfig, env: TrafficSignalEnv) -> dict[str, Any]:
         "seed": config.seed,
         "env": json.loads(json.dumps(options, default=str)),
         "dqn": {k: v for k, v in json.loads(json.dumps(asdict(config.dqn))).items() if k != "torch_threads"},
+        "overlap_learning": config.overlap_learning,
     }
 
 
@@ -260,6 +265,9 @@ def run_training(
     :func:`marl_tsc.seeds.training_seed`). With K = 1 this is the classic loop: act, step, store,
     learn. With K > 1 the learner makes one update per K env steps, epsilon decays per decision
     step (not per env step), and a resumed run restarts the episodes that were in flight.
+    ``config.overlap_learning``: the learning step runs after the actions are sent and before
+    the envs answer, so with actor processes it overlaps the simulation; its batch is drawn
+    before this step's transitions are stored (not bit-identical to the default order).
     """
     next_index = learner.episode
     running: dict[int, _Episode] = {}
@@ -276,6 +284,14 @@ def run_training(
         running[k] = _Episode(next_index, obs, mask, now, time.perf_counter(), counts=counts)
         next_index += 1
 
+    def learn_once(active: list[int]) -> None:
+        if len(learner.buffer) >= config.dqn.batch_size:
+            batch = learner.buffer.sample(config.dqn.batch_size, learner.rng)
+            loss = learn_step(learner.q, learner.target, learner.optimizer, batch, config.dqn)
+            learner.updates += 1
+            for k in active:
+                running[k].losses.append(loss)
+
     for k in range(len(envs)):
         start(k)
     n = len(agents)
@@ -289,6 +305,8 @@ def run_training(
             mine = actions[i * n : (i + 1) * n]
             running[k].counts += np.bincount(mine, minlength=learner.n_actions)
             envs[k].step_async({a: int(mine[j]) for j, a in enumerate(agents)})
+        if config.overlap_learning:  # learn while the actors simulate (the batch lacks this step)
+            learn_once(active)
         ended = []
         for i, k in enumerate(active):
             episode = running[k]
@@ -308,12 +326,8 @@ def run_training(
             if done:
                 ended.append((k, infos))
 
-        if len(learner.buffer) >= config.dqn.batch_size:
-            batch = learner.buffer.sample(config.dqn.batch_size, learner.rng)
-            loss = learn_step(learner.q, learner.target, learner.optimizer, batch, config.dqn)
-            learner.updates += 1
-            for k in active:
-                running[k].losses.append(loss)
+        if not config.overlap_learning:
+            learn_once(active)
         if learner.sim_seconds - learner.last_target_update >= config.dqn.target_update_seconds:
             learner.target.load_state_dict(learner.q.state_dict())
             learner.last_target_update = learner.sim_seconds

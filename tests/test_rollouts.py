@@ -38,6 +38,17 @@ def test_one_actor_process_matches_the_in_process_trainer(inline):
     assert _same(_train(actors=1), inline)
 
 
+def test_overlapped_learning_changes_the_order_only():
+    """overlap_learning draws each batch before the step's transitions are stored: other
+    weights than the default order, the same traffic seeds, deterministic, and an actor
+    process reproduces it exactly (the step runs there while the learner learns)."""
+    overlapped = _train(overlap_learning=True)
+    default = _train()
+    assert not _same(overlapped, default)
+    assert [r["episode"] for r in overlapped[0]] == [r["episode"] for r in default[0]]
+    assert _same(_train(overlap_learning=True, actors=1), overlapped)
+
+
 def test_one_ray_actor_matches_the_in_process_trainer(inline, ray_instance):
     assert _same(_train(actors=1, backend="ray"), inline)
 
