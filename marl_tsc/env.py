@@ -63,6 +63,10 @@ class EnvOptions:
             seconds; a change shows the yellow, then the red clearance of junctions whose
             program has an all-red phase, inside the step, and the new green for the rest;
             needs ``delta`` > ``yellow`` + all-red).
+        upstream: metres upstream of each approach whose lanes the agent also watches (its
+            observation's and reward's lanes; 0, the default: the incoming lanes only). The
+            walk goes back through junctions without a signal (:func:`marl_tsc.state.upstream_lanes`);
+            RESCO's detectors reach 200 m. The metrics keep counting the incoming lanes only.
         backend: ``"libsumo"`` (in-process, the fast path; one simulation per process),
             ``"traci"`` (SUMO in its own process: several envs in one process, slower), or
             ``"auto"`` (default): libsumo, and TraCI, with a warning, when another env of this
@@ -80,6 +84,7 @@ class EnvOptions:
     sumo_program: str | None = None
     additional_files: tuple[str, ...] = ()
     timing: str = "paper"
+    upstream: float = 0.0
     backend: str = "auto"
 
     def __post_init__(self) -> None:
@@ -112,6 +117,12 @@ class EnvOptions:
             raise TypeError(
                 f"option 'additional_files' must be a tuple of paths, got {self.additional_files!r}"
             )
+        if (
+            not isinstance(self.upstream, numbers.Real)
+            or isinstance(self.upstream, bool)
+            or self.upstream < 0
+        ):
+            raise ValueError(f"option 'upstream' must be a distance >= 0 m, got {self.upstream!r}")
         if self.timing not in TIMINGS:
             raise ValueError(f"unknown timing {self.timing!r}; expected one of {list(TIMINGS)}")
         if self.timing == "fixed_step" and self.delta <= self.yellow:
@@ -304,7 +315,10 @@ class TrafficSignalEnv(ParallelEnv):
                     f"yellow={self.options.yellow}"
                 )
         self.layout = AgentLayout.build(
-            self.network, tuple(self.possible_agents), [len(self.phases[a]) for a in self.possible_agents]
+            self.network,
+            tuple(self.possible_agents),
+            [len(self.phases[a]) for a in self.possible_agents],
+            self.options.upstream,
         )
         self._observe = OBSERVATIONS[self.options.observation](self.layout)
         self._reward = REWARDS[self.options.reward]

@@ -43,10 +43,11 @@ import torch
 from marl_tsc.dqn import DQNConfig, QNetwork, ReplayBuffer, epsilon, make_optimizer, select_actions
 from marl_tsc.files import atomic_write
 
-MODEL_OPTIONS = ("observation", "reward", "delta", "yellow", "phases", "timing")
+MODEL_OPTIONS = ("observation", "reward", "delta", "yellow", "phases", "timing", "upstream")
 """Env options a trained model depends on: what it sees, what it was rewarded for, how long its
 decisions last (and with which timing) and which phases its actions mean (the padding is in the
-checkpoint's shape). A checkpoint written before ``timing`` existed was trained with ``"paper"``."""
+checkpoint's shape). A checkpoint written before ``timing`` and ``upstream`` existed was trained
+with ``"paper"`` and 0."""
 
 COUNTERS = (
     "decisions",
@@ -204,7 +205,7 @@ def trained_env_options(state: dict[str, Any]) -> dict[str, Any]:
     before they were recorded gives those of its training run's options that it names."""
     recorded = state.get("extra", {}).get("env")
     if recorded is not None:
-        return {"timing": "paper", **recorded}
+        return {"timing": "paper", "upstream": 0.0, **recorded}
     given = trained_run(state).get("env_options", {})
     return {k: v for k, v in given.items() if k in MODEL_OPTIONS}
 

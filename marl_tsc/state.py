@@ -20,9 +20,11 @@ class AgentLayout:
     Attributes:
         agents: agent ids (traffic light ids), in the env's order.
         lanes: the watched lanes, the order of simulator reads: every agent's incoming lanes
-            first (``lanes[:n_incoming]``), then the outgoing lanes that are nobody's incoming.
+            first (``lanes[:n_incoming]``), then the outgoing lanes that are nobody's incoming,
+            then the upstream lanes (env option ``upstream``) that are neither.
         lane_index: shape (n_agents, max_lanes); ``lanes[lane_index[a, k]]`` is agent a's k-th
-            incoming lane (padding entries point at lane 0 and are masked out).
+            lane: its incoming lanes, then its upstream lanes (padding entries point at lane 0
+            and are masked out).
         lane_mask: shape (n_agents, max_lanes), bool; True where the entry is a real lane.
         n_actions: shape (n_agents,); number of selectable phases per agent.
         n_incoming: the first ``n_incoming`` watched lanes are incoming lanes.
@@ -39,14 +41,20 @@ class AgentLayout:
     neighbours: np.ndarray
 
     @classmethod
-    def build(cls, network: Network, agents: tuple[str, ...], n_actions: list[int]) -> AgentLayout:
+    def build(
+        cls, network: Network, agents: tuple[str, ...], n_actions: list[int], upstream: float = 0.0
+    ) -> AgentLayout:
+        """The layout of ``agents``; ``upstream`` > 0 (metres) adds to each agent's lanes the
+        lanes that feed its approaches from up to that far upstream (:func:`upstream_lanes`)."""
         incoming = tuple(dict.fromkeys(lane for a in agents for lane in network.junctions[a].incoming_lanes))
         outgoing = sorted(
             {lane for a in agents for lane in network.junctions[a].outgoing_lanes} - set(incoming)
         )
-        lanes = (*incoming, *outgoing)
+        feeding = {a: upstream_lanes(network, a, upstream) if upstream > 0 else () for a in agents}
+        extra = [lane for a in agents for lane in feeding[a] if lane not in incoming and lane not in outgoing]
+        lanes = (*incoming, *outgoing, *dict.fromkeys(extra))
         position = {lane: i for i, lane in enumerate(lanes)}
-        per_agent = [network.junctions[a].incoming_lanes for a in agents]
+        per_agent = [(*network.junctions[a].incoming_lanes, *feeding[a]) for a in agents]
         width = max(len(x) for x in per_agent)
         index = np.zeros((len(agents), width), dtype=np.int64)
         mask = np.zeros((len(agents), width), dtype=bool)
@@ -76,6 +84,43 @@ class AgentLayout:
         return np.where(self.lane_mask, per_lane[self.lane_index], 0)
 
 
+def upstream_lanes(network: Network, agent: str, metres: float) -> tuple[str, ...]:
+    """The lanes that feed ``agent``'s incoming edges from up to ``metres`` upstream: walking
+    back edge by edge from each incoming edge's start, through junctions without a signal only
+    (a signalised junction's approaches are its own), never onto the opposite direction of the
+    same road (a U-turn), while the distance walked is below
+    ``metres``; in the order found (approach by approach, nearest first, lanes from the
+    rightmost). A short incoming edge (real networks have some under 1 m) then still shows the
+    queue standing behind it."""
+    signalised = {network.edges[link.from_edge][1] for j in network.junctions.values() for link in j.links}
+    predecessors: dict[str, list[str]] = {}
+    for edge, following in network.successors.items():
+        for target in following:
+            predecessors.setdefault(target, []).append(edge)
+    length = {}
+    lanes_of: dict[str, list[str]] = {}
+    for lane in network.lanes.values():
+        length[lane.edge] = max(length.get(lane.edge, 0.0), lane.length)
+        lanes_of.setdefault(lane.edge, []).append(lane.id)
+    own = network.junctions[agent].incoming_lanes
+    found: list[str] = []
+    seen = {network.lanes[lane].edge for lane in own}
+    frontier = [(edge, 0.0) for edge in dict.fromkeys(network.lanes[lane].edge for lane in own)]
+    while frontier:
+        edge, walked = frontier.pop(0)
+        if network.edges[edge][0] in signalised:
+            continue  # the edge starts at a signal: what feeds it is that signal's
+        start, end = network.edges[edge]
+        for before in sorted(predecessors.get(edge, ())):
+            turning = network.edges[before] == (end, start)  # the opposite direction (a U-turn)
+            if before in seen or before.startswith(":") or turning or walked >= metres:
+                continue
+            seen.add(before)
+            found += sorted(lanes_of.get(before, ()), key=lambda lane: network.lanes[lane].index)
+            frontier.append((before, walked + length.get(before, 0.0)))
+    return tuple(found)
+
+
 @dataclass(frozen=True, eq=False)
 class TrafficState:
     """The traffic at one decision step.
@@ -83,8 +128,8 @@ class TrafficState:
     Attributes:
         time: simulation time in seconds.
         halting: shape (n_agents, max_lanes), float32; halting vehicles (speed <= 0.1 m/s) per
-            incoming lane, zero in padding.
-        vehicles: shape (n_agents, max_lanes), float32; vehicles per incoming lane.
+            lane of the agent (its incoming lanes, then any upstream lanes), zero in padding.
+        vehicles: shape (n_agents, max_lanes), float32; vehicles per lane of the agent.
         phase: shape (n_agents,), int; index of the current green phase.
         time_in_phase: shape (n_agents,), float32; seconds since the current green began.
         waiting: shape (n_agents, max_lanes), float32; seconds the vehicles on each incoming

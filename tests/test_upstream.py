@@ -1,0 +1,98 @@
+"""Env option ``upstream``: an agent also watches the lanes that feed its approaches through
+junctions without a signal (real networks have incoming edges under 1 m, whose queue stands on
+the edge behind them); the metrics keep counting the incoming lanes only."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import marl_tsc
+from generators.netconvert import run_netconvert
+from marl_tsc.state import upstream_lanes
+from marl_tsc.topology import read_network
+
+
+@pytest.fixture(scope="module")
+def split_approach(tmp_path_factory):
+    """A signalised cross C whose north approach is split by an unsignalised node M: the edge
+    N->M (2 lanes, 150 m) feeds M->C (2 lanes, 20 m); further up, F->N (150 m)."""
+    folder = tmp_path_factory.mktemp("split")
+    nodes = {
+        "F": (0, 400),
+        "N": (0, 250),
+        "M": (0, 100),
+        "C": (0, 80),
+        "E": (200, 80),
+        "S": (0, -120),
+        "W": (-200, 80),
+    }
+    kinds = {"C": "traffic_light", "M": "priority"}
+    (folder / "n.nod.xml").write_text(
+        "<nodes>"
+        + "".join(
+            f'<node id="{k}" x="{x}" y="{y}" type="{kinds.get(k, "priority")}"/>'
+            for k, (x, y) in nodes.items()
+        )
+        + "</nodes>"
+    )
+    roads = [("F", "N"), ("N", "M"), ("M", "C"), ("E", "C"), ("S", "C"), ("W", "C")]
+    edges = [(a, b) for a, b in roads] + [(b, a) for a, b in roads]
+    (folder / "n.edg.xml").write_text(
+        "<edges>"
+        + "".join(f'<edge id="{a}{b}" from="{a}" to="{b}" numLanes="2" speed="13.9"/>' for a, b in edges)
+        + "</edges>"
+    )
+    (folder / "n.con.xml").write_text("<connections/>")
+    net = folder / "n.net.xml"
+    run_netconvert(
+        {"nodes": folder / "n.nod.xml", "edges": folder / "n.edg.xml", "connections": folder / "n.con.xml"},
+        net,
+    )
+    routes = folder / "n.rou.xml"
+    routes.write_text(
+        '<routes><vType id="car"/>'
+        '<flow id="fs" type="car" from="FN" to="CS" begin="0" end="600" probability="0.3"/>'
+        '<flow id="fe" type="car" from="FN" to="CE" begin="0" end="600" probability="0.1"/>'
+        '<flow id="ew" type="car" from="EC" to="CW" begin="0" end="600" probability="0.3"/>'
+        '<flow id="we" type="car" from="WC" to="CE" begin="0" end="600" probability="0.3"/>'
+        "</routes>"
+    )
+    return net, routes
+
+
+def test_the_walk_goes_back_through_unsignalised_junctions_within_range(split_approach):
+    net, _ = split_approach
+    network = read_network(net)
+    assert upstream_lanes(network, "C", 50.0) == ("NM_0", "NM_1")
+    assert upstream_lanes(network, "C", 200.0) == ("NM_0", "NM_1", "FN_0", "FN_1")
+    grid = marl_tsc.parallel_env(net="grid2x2", demand="P1")
+    assert all(upstream_lanes(grid.network, a, 500.0) == () for a in grid.possible_agents), (
+        "a signalised junction's approaches are its own; generated entries start at the boundary"
+    )
+
+
+def test_the_agent_sees_the_upstream_queue_and_the_metrics_do_not_change(split_approach):
+    net, routes = split_approach
+    kwargs = {"net": net, "route_files": [routes], "horizon": 300, "observation": "queue_moving_phase"}
+    plain, watching = marl_tsc.parallel_env(**kwargs), marl_tsc.parallel_env(**kwargs, upstream=200.0)
+    lanes = len(read_network(net).junctions["C"].incoming_lanes)
+    assert watching.layout.max_lanes == plain.layout.max_lanes + 4
+    runs = []
+    for env in (plain, watching):
+        env.reset(seed=1)
+        api, upstream_seen = env.simulation.api, 0
+        while env.agents:
+            obs, rewards, _, _, infos = env.step({"C": 1})  # starve the north approach
+            if env is watching and env.agents:
+                halting = [
+                    api.lane.getLastStepHaltingNumber(lane) for lane in ("NM_0", "NM_1", "FN_0", "FN_1")
+                ]
+                assert obs["C"][lanes : lanes + 4].tolist() == halting
+                upstream_seen = max(upstream_seen, sum(halting))
+        runs.append(infos["C"]["metrics"])
+    assert upstream_seen > 10, "the starved approach's queue reaches back past M"
+    assert runs[0] == runs[1], "same traffic, same metrics: they count the incoming lanes only"
+    with pytest.raises(ValueError, match="option 'upstream' must be a distance >= 0 m"):
+        marl_tsc.parallel_env(**kwargs, upstream=-1)
+    assert np.all(np.isfinite(obs["C"]))
