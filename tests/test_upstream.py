@@ -83,7 +83,7 @@ def test_the_agent_sees_the_upstream_queue_and_the_metrics_do_not_change(split_a
         env.reset(seed=1)
         api, upstream_seen = env.simulation.api, 0
         while env.agents:
-            obs, rewards, _, _, infos = env.step({"C": 1})  # starve the north approach
+            obs, _, _, _, infos = env.step({"C": 1})  # starve the north approach
             if env is watching and env.agents:
                 halting = [
                     api.lane.getLastStepHaltingNumber(lane) for lane in ("NM_0", "NM_1", "FN_0", "FN_1")
