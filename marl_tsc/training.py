@@ -397,7 +397,8 @@ def _tensorboard(config: TrainConfig) -> Any:
 def _progress_bar(config: TrainConfig, done: int) -> Any:
     from tqdm import tqdm
 
-    label = f"train {config.net}/{config.demand}"
+    name = Path(config.net).name if str(config.net).endswith((".sumocfg", ".xml")) else config.net
+    label = f"train {name}" + (f"/{config.demand}" if config.demand else "") + f" seed {config.seed}"
     return tqdm(
         total=config.episodes,
         initial=done,
