@@ -74,10 +74,11 @@ def test_speed_benchmark_times_sumo_rl_when_installed(tmp_path):
 def test_training_speed_runs_tiny(tmp_path):
     stdout = _run(
         "experiments/training_speed.py",
-        *("--net", "single", "--episodes", "1", "--horizon", "60", "--actors", "0", "1"),
+        *("--net", "single", "--episodes", "1", "--horizon", "60", "--actors", "0", "1", "--overlap"),
         *("--out", str(tmp_path)),
     )
-    assert "| 0 | 1 |" in stdout and "| 1 | 1 |" in stdout
+    assert "| 0 | no | 1 |" in stdout and "| 1 | no | 1 |" in stdout and "| 1 | yes | 1 |" in stdout
+    assert "(estimated)" in stdout
 
 
 def test_seed_sweep_and_preset_comparison_run_tiny(tmp_path):
