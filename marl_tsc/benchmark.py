@@ -137,7 +137,7 @@ def plan_benchmark(
             jobs.append(ModelJob(labels[f"{LEARNER}_s{seed}"], config, folder / "training.csv"))
         plans.append(
             EvaluationPlan(
-                net, None, (*labels, *BASELINES), runs, out / name / "eval", REFERENCE, models=labels
+                net, None, (*labels, *baselines), runs, out / name / "eval", REFERENCE, models=labels
             )
         )
     return jobs, plans, names

@@ -245,7 +245,7 @@ class TrafficSignalEnv(ParallelEnv):
     - ``render_mode``: None (default), ``"human"`` or ``"rgb_array"`` (see Rendering).
     - options of :class:`EnvOptions`: ``delta``, ``yellow``, ``horizon``, ``phases``,
       ``observation``, ``reward``, ``time_to_teleport``, ``sumo_args``, ``sumo_program``,
-      ``additional_files``.
+      ``additional_files``, ``timing``, ``upstream``, ``backend``.
 
     libsumo holds one simulation per process: at most one env per process can be between reset
     and the end of its episode (a second raises :class:`marl_tsc.sim.SimulationAlreadyRunning`).

@@ -7,8 +7,9 @@ import math
 
 import pytest
 
-from marl_tsc.benchmark import BASELINES, SUMMARY_COLUMNS, main
+from marl_tsc.benchmark import BASELINES, SUMMARY_COLUMNS, main, plan_benchmark
 from marl_tsc.files import package_data, read_toml
+from marl_tsc.presets import load_preset
 from tests.conftest import SINGLE
 
 
@@ -73,6 +74,24 @@ def test_report_and_curves(benchmark_run):
     assert "protocol `resco`, learner preset `resco`" in report
     assert "dqn over 2 training seeds" in report
     assert (benchmark_run / "tiny" / "training.png").stat().st_size > 0
+
+
+def test_the_plan_trains_every_seed_and_runs_the_chosen_baselines(tiny_sumocfg, tmp_path):
+    preset = load_preset("resco")
+    jobs, plans, names = plan_benchmark(
+        preset, [str(tiny_sumocfg)], [0, 3], tmp_path, 5, 7, False, ("max_pressure",)
+    )
+    assert [j.label for j in jobs] == ["tiny/dqn_s0", "tiny/dqn_s3"]
+    assert [(j.config.seed, j.config.episodes, j.config.validation_metric) for j in jobs] == [
+        (0, 7, "delay"),
+        (3, 7, "delay"),
+    ]
+    assert jobs[0].config.env_options == preset.env
+    (plan,) = plans
+    assert plan.controllers == ("dqn_s0", "dqn_s3", "max_pressure") and plan.runs == 5
+    assert plan.models == {"dqn_s0": "tiny/dqn_s0", "dqn_s3": "tiny/dqn_s3"} and names == {
+        str(tiny_sumocfg): "tiny"
+    }
 
 
 def test_a_second_call_resumes_without_rework(benchmark_run, tiny_sumocfg, capsys):
