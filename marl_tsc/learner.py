@@ -49,6 +49,10 @@ decisions last (and with which timing) and which phases its actions mean (the pa
 checkpoint's shape). A checkpoint written before ``timing`` and ``upstream`` existed was trained
 with ``"paper"`` and 0."""
 
+ADDED_OPTIONS = {"timing": "paper", "upstream": 0.0}
+"""MODEL_OPTIONS added after checkpoints were first written, with the value every earlier model
+was trained with; a model's identity leaves them out at that value, so it does not change."""
+
 COUNTERS = (
     "decisions",
     "updates",
@@ -205,7 +209,7 @@ def trained_env_options(state: dict[str, Any]) -> dict[str, Any]:
     before they were recorded gives those of its training run's options that it names."""
     recorded = state.get("extra", {}).get("env")
     if recorded is not None:
-        return {"timing": "paper", "upstream": 0.0, **recorded}
+        return {**ADDED_OPTIONS, **recorded}
     given = trained_run(state).get("env_options", {})
     return {k: v for k, v in given.items() if k in MODEL_OPTIONS}
 
@@ -219,7 +223,8 @@ def model_identity(state: dict[str, Any]) -> str:
         hasher.update(key.encode())
         hasher.update(state["q"][key].numpy().tobytes())
     config = {k: state["config"].get(k) for k in ("hidden", "dueling", "obs_scale")}
-    identity = [config, state["shape"], trained_env_options(state)]
+    options = {k: v for k, v in trained_env_options(state).items() if ADDED_OPTIONS.get(k, ...) != v}
+    identity = [config, state["shape"], options]
     hasher.update(json.dumps(identity, sort_keys=True, default=str).encode())
     return hasher.hexdigest()[:16]
 

@@ -13,7 +13,15 @@ from marl_tsc.controllers import DQNController, make_controller
 from marl_tsc.dqn import DQNConfig, QNetwork, ReplayBuffer, epsilon, huber, select_actions, td_target
 from marl_tsc.episode import run_episode
 from marl_tsc.evaluation import validate
-from marl_tsc.learner import best_checkpoint, learner_from_checkpoint, load_checkpoint, model_to_use
+from marl_tsc.learner import (
+    ADDED_OPTIONS,
+    best_checkpoint,
+    learner_from_checkpoint,
+    load_checkpoint,
+    model_identity,
+    model_to_use,
+    trained_env_options,
+)
 from marl_tsc.training import TrainConfig, train
 
 TINY_ENV = {"horizon": 100}
@@ -305,3 +313,19 @@ def test_resuming_a_checkpoint_of_another_observation_is_named(tmp_path):
         ValueError, match=r"m.pt was trained on another network or observation: .*'obs_dim': 12"
     ):
         train(other)
+
+
+def test_a_models_identity_survives_options_added_later():
+    """A checkpoint written before ``timing`` and ``upstream`` existed hashes like the same model
+    recording their defaults, so its evaluation rows stay valid; other values hash apart."""
+    q = QNetwork(4, 3, (8,)).state_dict()
+    old = {
+        "q": q,
+        "config": {"hidden": [8]},
+        "shape": [4, 3, 1],
+        "extra": {"env": {"delta": 10, "yellow": 3}},
+    }
+    new = {**old, "extra": {"env": {"delta": 10, "yellow": 3, **ADDED_OPTIONS}}}
+    fixed = {**old, "extra": {"env": {"delta": 10, "yellow": 3, "timing": "fixed_step", "upstream": 0.0}}}
+    assert trained_env_options(old) == trained_env_options(new)  # a reader asks for the defaults
+    assert model_identity(old) == model_identity(new) != model_identity(fixed)
