@@ -641,15 +641,13 @@ def _queue_groups(network: Any, layout: AgentLayout) -> tuple[tuple[str, ...], t
     """Split the incoming lanes into whole edges (summed per edge by SUMO: one read per edge and
     second) and the remaining single lanes of edges that are only partly incoming."""
     incoming = set(layout.lanes[: layout.n_incoming])
-    lanes_of: dict[str, list[str]] = {}
-    for lane in network.lanes.values():
-        lanes_of.setdefault(lane.edge, []).append(lane.id)
     edges, singles = [], []
     for edge in dict.fromkeys(network.lanes[lane].edge for lane in layout.lanes[: layout.n_incoming]):
-        if all(lane in incoming for lane in lanes_of[edge]):
+        lanes = [lane.id for lane in network.lanes_of_edge[edge]]
+        if all(lane in incoming for lane in lanes):
             edges.append(edge)
         else:
-            singles += [lane for lane in lanes_of[edge] if lane in incoming]
+            singles += [lane for lane in lanes if lane in incoming]
     return tuple(edges), tuple(singles)
 
 

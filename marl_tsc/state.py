@@ -93,15 +93,7 @@ def upstream_lanes(network: Network, agent: str, metres: float) -> tuple[str, ..
     rightmost). A short incoming edge (real networks have some under 1 m) then still shows the
     queue standing behind it."""
     signalised = {network.edges[link.from_edge][1] for j in network.junctions.values() for link in j.links}
-    predecessors: dict[str, list[str]] = {}
-    for edge, following in network.successors.items():
-        for target in following:
-            predecessors.setdefault(target, []).append(edge)
-    length = {}
-    lanes_of: dict[str, list[str]] = {}
-    for lane in network.lanes.values():
-        length[lane.edge] = max(length.get(lane.edge, 0.0), lane.length)
-        lanes_of.setdefault(lane.edge, []).append(lane.id)
+    lanes_of = network.lanes_of_edge
     own = network.junctions[agent].incoming_lanes
     found: list[str] = []
     seen = {network.lanes[lane].edge for lane in own}
@@ -111,13 +103,14 @@ def upstream_lanes(network: Network, agent: str, metres: float) -> tuple[str, ..
         if network.edges[edge][0] in signalised:
             continue  # the edge starts at a signal: what feeds it is that signal's
         start, end = network.edges[edge]
-        for before in sorted(predecessors.get(edge, ())):
+        for before in network.predecessors.get(edge, ()):
             turning = network.edges[before] == (end, start)  # the opposite direction (a U-turn)
             if before in seen or before.startswith(":") or turning or walked >= metres:
                 continue
             seen.add(before)
-            found += sorted(lanes_of.get(before, ()), key=lambda lane: network.lanes[lane].index)
-            frontier.append((before, walked + length.get(before, 0.0)))
+            lanes = lanes_of.get(before, ())
+            found += [lane.id for lane in lanes]
+            frontier.append((before, walked + max((lane.length for lane in lanes), default=0.0)))
     return tuple(found)
 
 
@@ -132,8 +125,8 @@ class TrafficState:
         vehicles: shape (n_agents, max_lanes), float32; vehicles per lane of the agent.
         phase: shape (n_agents,), int; index of the current green phase.
         time_in_phase: shape (n_agents,), float32; seconds since the current green began.
-        waiting: shape (n_agents, max_lanes), float32; seconds the vehicles on each incoming
-            lane have waited (:attr:`marl_tsc.sim.LaneReading.waiting`); None unless the
+        waiting: shape (n_agents, max_lanes), float32; seconds the vehicles on each lane of the
+            agent have waited (:attr:`marl_tsc.sim.LaneReading.waiting`); None unless the
             observation or reward reads it (``reads = ("waiting",)``).
     """
 

@@ -121,6 +121,24 @@ class Network:
     nodes: dict[str, tuple[float, float]]
     successors: dict[str, frozenset[str]] = field(default_factory=dict)
 
+    @cached_property
+    def predecessors(self) -> dict[str, tuple[str, ...]]:
+        """Every edge id -> the edges a vehicle may come from onto it (``successors`` inverted),
+        sorted."""
+        before: dict[str, list[str]] = {}
+        for edge, following in self.successors.items():
+            for target in following:
+                before.setdefault(target, []).append(edge)
+        return {edge: tuple(sorted(edges)) for edge, edges in before.items()}
+
+    @cached_property
+    def lanes_of_edge(self) -> dict[str, tuple[Lane, ...]]:
+        """Every edge id -> its lanes, rightmost first."""
+        lanes: dict[str, list[Lane]] = {}
+        for lane in self.lanes.values():
+            lanes.setdefault(lane.edge, []).append(lane)
+        return {edge: tuple(sorted(group, key=lambda lane: lane.index)) for edge, group in lanes.items()}
+
 
 def _compass(dx: float, dy: float) -> tuple[str, float]:
     bearing = math.degrees(math.atan2(dx, dy)) % 360.0  # clockwise from north
