@@ -198,6 +198,7 @@ def run_identity(config: TrainConfig, env: TrafficSignalEnv) -> dict[str, Any]:
         "env": json.loads(json.dumps(options, default=str)),
         "dqn": {k: v for k, v in json.loads(json.dumps(asdict(config.dqn))).items() if k != "torch_threads"},
         "overlap_learning": config.overlap_learning,
+        "validation_metric": config.validation_metric,  # which model best.pt holds
     }
 
 

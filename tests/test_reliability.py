@@ -14,7 +14,7 @@ from marl_tsc import run as run_cli
 from marl_tsc.dqn import DQNConfig
 from marl_tsc.files import atomic_write
 from marl_tsc.learner import previous_checkpoint
-from marl_tsc.training import TrainConfig, train
+from marl_tsc.training import TrainConfig, check_identity, train
 
 TINY = ["--runs", "1", "--horizon", "60", "--workers", "1", "--no-progress"]
 
@@ -139,3 +139,14 @@ def test_run_says_how_many_episodes_the_model_holds(tmp_path, capsys):
     capsys.readouterr()
     assert _run(tmp_path, "--net", "single", "--episodes", "2") == 0
     assert "3 training episodes" in capsys.readouterr().out
+
+
+def test_an_identity_older_than_an_env_option_compares_with_the_options_default(tmp_path):
+    """A checkpoint written before ``timing`` existed was trained with its default ``paper``:
+    resuming it with the default goes on, with ``fixed_step`` it is refused, naming both."""
+    config = TrainConfig(checkpoint=tmp_path / "model.pt")
+    old = {"seed": 0, "env": {"delta": 10, "yellow": 3}}
+    same = {"seed": 0, "env": {"delta": 10, "yellow": 3, "timing": "paper", "upstream": 0.0}}
+    check_identity(old, {**same, "overlap_learning": False, "validation_metric": "avg_queue"}, config)
+    with pytest.raises(ValueError, match=r"env.timing: 'paper' -> 'fixed_step'"):
+        check_identity(old, {**same, "env": {**same["env"], "timing": "fixed_step"}}, config)
