@@ -212,6 +212,11 @@ def webster_splits(
     return cycle, [float(g) for g in whole]
 
 
+def _static_timings(plans: dict[str, dict[str, Any]]) -> dict[str, list[tuple[float, float, float]]]:
+    """A fixed-time plan's greens as :func:`write_program`'s (duration, minDur, maxDur) per phase."""
+    return {tls: [(g, g, g) for g in plan["greens"]] for tls, plan in plans.items()}
+
+
 def env_yellow(yellow: int | None, options: dict[str, Any]) -> int:
     """A program's yellow seconds: its own ``yellow`` when set, else the env's (default 3)."""
     return int(yellow if yellow is not None else EnvOptions(**options).yellow)
@@ -286,18 +291,15 @@ class FixedTime(HoldController):
         if not all(is_paper_layout(j) for j in network.junctions.values()):
             return {"sumo_program": NETWORK_PROGRAM}
         yellow = env_yellow(self.yellow, options)
-        horizon = self.horizon if self.horizon is not None else episode_length(scenario, options)
         if self.time_of_day:
+            horizon = self.horizon if self.horizon is not None else episode_length(scenario, options)
             periods = self.period_plans(network, scenario.route_files, yellow, horizon)
             if len(periods) > 1:
-                timed = [
-                    (start, {tls: [(g, g, g) for g in plan["greens"]] for tls, plan in plans.items()})
-                    for start, plans in periods
-                ]
+                timed = [(start, _static_timings(plans)) for start, plans in periods]
                 path = write_time_of_day_program(network, timed, yellow, self.ring)
                 return {"sumo_program": PROGRAM_ID, "additional_files": (str(path),)}
         plans = self.plan(network, scenario.route_files, yellow, episode_length(scenario, options))
-        greens = {tls: [(g, g, g) for g in plan["greens"]] for tls, plan in plans.items()}
+        greens = _static_timings(plans)
         offsets = {tls: plan.get("offset", 0.0) for tls, plan in plans.items()}
         path = write_program(network, "static", greens, yellow, {}, offsets, self.ring)
         return {"sumo_program": PROGRAM_ID, "additional_files": (str(path),)}
@@ -305,8 +307,8 @@ class FixedTime(HoldController):
     def period_plans(
         self, network: Network, route_files: tuple, yellow: int, horizon: float
     ) -> list[tuple[float, dict[str, dict[str, Any]]]]:
-        """(start s, the :meth:`plan` of the demand of [start, end)) for every period of constant demand in
-        [0, horizon): the periods end where a flow begins or ends
+        """(start s, the :meth:`plan` of the demand of [start, end)) for every period of constant
+        demand in [0, horizon): the periods end where a flow begins or ends
         (:func:`marl_tsc.routes.demand_changes`)."""
         bounds = [0.0, *demand_changes(tuple(route_files), horizon), float(horizon)]
         return [
