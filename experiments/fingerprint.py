@@ -34,6 +34,7 @@ def weights_digest(state_dict: dict) -> str:
 
 def main() -> int:
     from marl_tsc.evaluation import evaluate, validate
+    from marl_tsc.metrics import without_profile
     from marl_tsc.presets import load_preset
     from marl_tsc.training import TrainConfig, train
 
@@ -53,10 +54,7 @@ def main() -> int:
                     validation_runs=1,
                 )
                 learner = train(config, validate if config.validate_every else None)
-                log = [
-                    {k: v for k, v in row.items() if k not in ("wall_s", "sim_seconds_per_s")}
-                    for row in learner.log
-                ]
+                log = [without_profile(row) for row in learner.log]
                 weights = weights_digest(learner.q.state_dict())
                 print(f"train {preset} {net}: weights {weights} log {_digest(log)}")
         result = evaluate(
@@ -71,7 +69,7 @@ def main() -> int:
         )
         for controller in ("max_pressure", "fixed", "actuated"):
             rows = [
-                {k: v for k, v in r.items() if k not in ("wall_s", "model")}
+                {k: v for k, v in without_profile(r).items() if k != "model"}
                 for r in result.rows
                 if r["controller"] == controller
             ]

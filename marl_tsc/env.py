@@ -221,7 +221,8 @@ class TrafficSignalEnv(ParallelEnv):
     state of the traffic, so learners should bootstrap through it. At the end every agent's info
     holds ``"metrics"``: the metrics of :mod:`marl_tsc.metrics`, and ``"episode"``: Gymnasium's
     ``{"r": the agent's return, "l": decision steps, "t": simulated seconds}`` (reading a metric from
-    ``"episode"`` still works, deprecated), and the simulation is closed.
+    ``"episode"`` still works, deprecated) and ``"sumo_s"``: the wall seconds the episode spent
+    inside SUMO's step (a profile, not a metric), and the simulation is closed.
 
     ## Rendering
     ``render_mode="human"`` runs the same simulation in sumo-gui (through TraCI: libsumo has no
@@ -337,6 +338,7 @@ class TrafficSignalEnv(ParallelEnv):
         self._resets = 0
         self.episode_seed: int | None = None
         self._sim: Simulation | None = None
+        self._last_sumo_s = 0.0  # the last ended episode's seconds inside SUMO's step
         self._machines: dict[str, PhaseMachine] = {}
         self._state: TrafficState | None = None
         self._reading: LaneReading | None = None
@@ -471,8 +473,10 @@ class TrafficSignalEnv(ParallelEnv):
         self._capture_view()
         if done:
             summary = self._summary()
+            sumo_s = self._last_sumo_s = self._sim.stepping_s
             for agent, info in infos.items():
                 info["metrics"] = dict(summary)
+                info["sumo_s"] = sumo_s
                 info["episode"] = EpisodeStatistics(
                     self._returns[agent], self._decisions, summary["seconds"], summary
                 )
@@ -537,6 +541,12 @@ class TrafficSignalEnv(ParallelEnv):
             k: totals[k] / max(1, totals["vehicles"]) for k in ("delay", "travel_time", "waiting_time")
         }
         return self._metrics.summary(self._sim.trip_statistics()["time_loss"], **per_vehicle)
+
+    @property
+    def sumo_seconds(self) -> float:
+        """Wall seconds (a profile, not a metric) the current episode, or the last one once it
+        ended, spent inside SUMO's step; 0 before the first reset."""
+        return self._sim.stepping_s if self._sim is not None else self._last_sumo_s
 
     @property
     def reading(self) -> LaneReading:

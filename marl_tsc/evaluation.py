@@ -57,7 +57,7 @@ METRICS = (
 )
 PLOT_METRICS = ("avg_queue", "avg_wait", "time_loss", "delay")
 KEY = ("controller", "demand", "run", "seed", "model")
-COLUMNS = (*KEY, *METRICS, "wall_s")
+COLUMNS = (*KEY, *METRICS, "wall_s", "sumo_s")  # sumo_s: wall seconds inside SUMO's step (profile)
 EVALUATION_SEED = EVALUATION_BASE  # run r uses EVALUATION_SEED + r (marl_tsc.seeds)
 
 
@@ -101,7 +101,8 @@ def episode_task(task: EpisodeTask) -> dict[str, Any]:
     finally:
         env.close()
     row = {k: getattr(task, k) for k in KEY}
-    return {**row, **{m: metrics[m] for m in METRICS}, "wall_s": time.perf_counter() - start}
+    timing = {"wall_s": time.perf_counter() - start, "sumo_s": env.sumo_seconds}
+    return {**row, **{m: metrics[m] for m in METRICS}, **timing}
 
 
 def plan(
@@ -176,6 +177,7 @@ def _read_rows(path: Path) -> list[dict]:
                     **{k: row[k] for k in ("controller", "demand", "model")},
                     **{k: int(row[k]) for k in ("run", "seed")},
                     **{k: float(row[k]) for k in (*METRICS, "wall_s")},
+                    "sumo_s": float(row.get("sumo_s") or "nan"),  # rows written before it was kept
                 }
             )
         except (KeyError, TypeError, ValueError):

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 from marl_tsc.sim import StepCounts
 
@@ -99,6 +100,16 @@ class EpisodeMetrics:
 
 METRIC_NAMES: tuple[str, ...] = tuple(EpisodeMetrics(n_lanes=1).summary(0.0))
 """The names of the metrics above, in :meth:`EpisodeMetrics.summary`'s order."""
+
+PROFILE_KEYS = ("wall_s", "sim_seconds_per_s", "sumo_s")
+"""Timing columns of training logs and evaluation rows (wall seconds, simulated seconds per wall
+second, wall seconds inside SUMO's step): a profile, not a result; identical runs differ in them."""
+
+
+def without_profile(row: dict[str, Any]) -> dict[str, Any]:
+    """``row`` without its :data:`PROFILE_KEYS` (to compare the results of two runs)."""
+    return {k: v for k, v in row.items() if k not in PROFILE_KEYS}
+
 
 GRIDLOCK_QUEUE = 2.0
 """veh/lane: a model (or run) whose mean ``avg_queue`` exceeds this counts as gridlocked; the

@@ -39,6 +39,17 @@ def versions() -> dict[str, str]:
     }
 
 
+def time_in_sumo(profile: dict[str, float]) -> str:
+    """One sentence: the share of the episodes' time (summed over processes) spent inside
+    SUMO's step, in training and in evaluation (:attr:`marl_tsc.pipeline.Study.profile`)."""
+    parts = [
+        f"{phase} {profile[f'{phase}_sumo_s'] / profile[f'{phase}_episode_s']:.0%}"
+        for phase in ("training", "evaluation")
+        if profile.get(f"{phase}_episode_s")
+    ]
+    return f"Time inside SUMO's step, share of the episodes' time: {', '.join(parts)}. " if parts else ""
+
+
 def report(results: dict, logs: dict[str, list[dict]]) -> str:
     """The replication report, Markdown; every number is what this run measured."""
     runs, episodes, seeds = results["runs"], results["episodes"], results["seeds"]
@@ -53,7 +64,8 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         "",
         f"Wall time: training {results['wall_s']['training']:.0f} s, "
         f"evaluation {results['wall_s']['evaluation']:.0f} s, "
-        f"total {results['wall_s']['total']:.0f} s. Versions: `{results['versions']}`.",
+        f"total {results['wall_s']['total']:.0f} s. {time_in_sumo(results.get('profile', {}))}"
+        f"Versions: `{results['versions']}`.",
         "",
         "## Fig. 4: training convergence",
         "",

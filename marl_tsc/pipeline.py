@@ -24,6 +24,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from tqdm import tqdm
+
 from marl_tsc.evaluation import EVALUATION_SEED, Evaluation, evaluate, validate
 from marl_tsc.executor import make_executor
 from marl_tsc.files import write_csv
@@ -132,6 +134,9 @@ class Study:
     evaluations: list[Evaluation]
     failures: list[dict] = field(default_factory=list)
     wall_s: dict[str, float] = field(default_factory=dict)
+    profile: dict[str, float] = field(default_factory=dict)
+    """summed over every episode of every process (s): ``training_sumo_s`` / ``training_episode_s``
+    (inside SUMO's step / whole episodes, learning included), the same for ``evaluation_``"""
 
 
 def train_models(
@@ -140,6 +145,7 @@ def train_models(
     workers: int | None = None,
     backend: str = "local",
     address: str | None = None,
+    progress: bool = True,
 ) -> tuple[dict[str, TrainedModel], list[dict]]:
     """Train every job (in parallel); returns the trained models by label and the failures."""
     trained: dict[str, TrainedModel] = {}
@@ -147,13 +153,23 @@ def train_models(
     if not jobs:
         return trained, failures
     executor = make_executor(backend, min(workers or len(jobs), len(jobs)), address)
-    for outcome in executor.run(train_task, list(jobs)):
+    started = time.perf_counter()
+    for done, outcome in enumerate(executor.run(train_task, list(jobs)), start=1):
         if outcome.error is None:
             trained[outcome.result.label] = outcome.result
         else:
             failures.append({"task": f"training {outcome.task.label}", "error": outcome.error})
             print(f"training {outcome.task.label} failed: {outcome.error}", file=sys.stderr)
+        if progress and done < len(jobs):
+            tqdm.write(_training_eta(done, len(jobs), time.perf_counter() - started), file=sys.stderr)
     return trained, failures
+
+
+def _training_eta(done: int, total: int, elapsed: float) -> str:
+    """The progress line after ``done`` of ``total`` trainings: the remaining ones at the mean
+    pace so far (models of one study train the same episodes)."""
+    left = elapsed / done * (total - done)
+    return f"trained {done}/{total} models in {elapsed / 60:.1f} min; training ETA {left / 60:.1f} min"
 
 
 def run_study(
@@ -182,6 +198,7 @@ def run_study(
         workers=train_workers or workers,
         backend=train_backend or backend,
         address=None if local else address,
+        progress=progress,
     )
     if failures and strict:
         raise RuntimeError(f"{failures[0]['task']} failed: {failures[0]['error']}")
@@ -219,4 +236,22 @@ def run_study(
         evaluations.append(evaluation)
     wall = {"training": train_wall, "evaluation": sum(e.wall_s for e in evaluations)}
     wall["total"] = time.perf_counter() - started
-    return Study(trained, evaluations, failures, wall)
+    return Study(trained, evaluations, failures, wall, _profile(trained, evaluations))
+
+
+def _profile(trained: dict[str, TrainedModel], evaluations: Sequence[Evaluation]) -> dict[str, float]:
+    """Where the episodes' time went (:attr:`Study.profile`); rows without ``sumo_s`` (written
+    before it was recorded) are left out of both sums."""
+
+    def sums(rows: list[dict]) -> tuple[float, float]:
+        timed = [r for r in rows if r.get("sumo_s") is not None and r["sumo_s"] == r["sumo_s"]]
+        return sum(r["sumo_s"] for r in timed), sum(r["wall_s"] for r in timed)
+
+    training = sums([row for model in trained.values() for row in model.log])
+    evaluation = sums([row for e in evaluations for row in e.rows])
+    return {
+        "training_sumo_s": training[0],
+        "training_episode_s": training[1],
+        "evaluation_sumo_s": evaluation[0],
+        "evaluation_episode_s": evaluation[1],
+    }

@@ -166,6 +166,7 @@ def replicate(
         "generalisation": paper.generalisation(evaluation.rows, trained_on),
         "fig5_means": paper.fig5_means(evaluation.summary, seeds),
         "wall_s": study.wall_s,
+        "profile": study.profile,
         "versions": versions(),
     }
     files["results"] = write_json(out / "results.json", results)

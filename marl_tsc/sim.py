@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
@@ -220,6 +221,7 @@ class Simulation:
         self.config = config
         self._sumo: Any = None  # the libsumo module, or a TraCI connection
         self._errors: tuple[type[BaseException], ...] = (RuntimeError,)
+        self.stepping_s = 0.0  # wall seconds inside SUMO's simulationStep since start() (profiling)
 
     # -- lifecycle ---------------------------------------------------------------------------
     def start(self) -> Simulation:
@@ -256,6 +258,7 @@ class Simulation:
         except self._errors as err:
             raise SimulationError(f"SUMO could not start with {' '.join(command)}: {err}") from err
         api = module.getConnection(label) if over_traci else module
+        self.stepping_s = 0.0
         if not over_traci:
             _live = self
         self._sumo = api
@@ -302,11 +305,13 @@ class Simulation:
     def step(self) -> StepCounts:
         """Advance one second; return the per-second totals (from subscriptions)."""
         sumo = self._api()
+        started = time.perf_counter()
         try:
             sumo.simulationStep()
         except self._errors as err:
             hint = " (sumo-gui closed?)" if self.config.gui else ""
             raise SimulationError(f"SUMO failed during a step{hint}: {err}") from err
+        self.stepping_s += time.perf_counter() - started
         return self.counts()
 
     def counts(self) -> StepCounts:

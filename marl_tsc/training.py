@@ -336,7 +336,7 @@ def run_training(
         for k, infos in ended:
             episode = running.pop(k)
             learner.episode += 1
-            finished(_log_row(learner, episode, next(iter(infos.values()))["metrics"]))
+            finished(_log_row(learner, episode, next(iter(infos.values()))))
             start(k)
 
 
@@ -366,8 +366,9 @@ def store(
         learner.buffer.add(obs, first_actions, discounted, next_obs, terminated, next_mask, steps)
 
 
-def _log_row(learner: Learner, episode: _Episode, metrics: dict) -> dict[str, float]:
+def _log_row(learner: Learner, episode: _Episode, info: dict) -> dict[str, float]:
     wall = time.perf_counter() - episode.started
+    metrics = info["metrics"]
     row = {
         "episode": episode.index,
         **metrics,
@@ -377,6 +378,7 @@ def _log_row(learner: Learner, episode: _Episode, metrics: dict) -> dict[str, fl
         "decisions": float(learner.decisions),
         "sim_seconds_per_s": metrics["seconds"] / wall,
         "wall_s": wall,
+        "sumo_s": info["sumo_s"],
     }
     row |= {f"action_{k}": int(c) for k, c in enumerate(episode.counts)}
     return row

@@ -22,6 +22,7 @@ from marl_tsc.learner import (
     model_to_use,
     trained_env_options,
 )
+from marl_tsc.metrics import PROFILE_KEYS, without_profile
 from marl_tsc.training import TrainConfig, train
 
 TINY_ENV = {"horizon": 100}
@@ -150,8 +151,7 @@ def test_checkpoint_resume_is_identical_to_uninterrupted_training(tmp_path):
     resumed = train(_config(tmp_path, 3, "resumed.pt"))
     for a, b in zip(straight.q.state_dict().values(), resumed.q.state_dict().values(), strict=True):
         assert torch.equal(a, b)
-    strip = lambda row: {k: v for k, v in row.items() if k not in ("wall_s", "sim_seconds_per_s")}  # noqa: E731
-    assert [strip(r) for r in straight.log] == [strip(r) for r in resumed.log]
+    assert [without_profile(r) for r in straight.log] == [without_profile(r) for r in resumed.log]
 
     loaded = learner_from_checkpoint(tmp_path / "straight.pt")
     obs = np.random.default_rng(0).random((1, 12)).astype(np.float32) * 5
@@ -204,7 +204,7 @@ def test_validation_keeps_the_best_model_and_leaves_training_unchanged(tmp_path)
     assert best["counters"]["episode"] == checked.best_episode == 1 + scores.index(min(scores))
     assert model_to_use(tmp_path / "validated" / "model.pt").name == "model.best.pt"
     assert model_to_use(tmp_path / "plain" / "model.pt").name == "model.pt"
-    drop = {"wall_s", "sim_seconds_per_s", "validation_queue"}
+    drop = {*PROFILE_KEYS, "validation_queue"}
     assert [{k: v for k, v in r.items() if k not in drop} for r in checked.log] == [
         {k: v for k, v in r.items() if k not in drop} for r in plain.log
     ]  # validation draws nothing from the training's generators

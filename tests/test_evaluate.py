@@ -11,6 +11,7 @@ from generators.netconvert import build_network
 from marl_tsc import evaluate as evaluate_cli
 from marl_tsc import evaluation as ev
 from marl_tsc.controllers import ControllerError
+from marl_tsc.metrics import without_profile
 from marl_tsc.signal import PhaseLayoutError
 
 TINY = {"horizon": 120}
@@ -62,8 +63,9 @@ def test_parallel_and_serial_runs_agree(tmp_path):
         for workers in (2, 1)
     )  # fmt: skip
     key = lambda r: r["seed"]  # noqa: E731
-    strip = lambda r: {k: v for k, v in r.items() if k != "wall_s"}  # noqa: E731
-    assert [strip(r) for r in sorted(a.rows, key=key)] == [strip(r) for r in sorted(b.rows, key=key)]
+    assert [without_profile(r) for r in sorted(a.rows, key=key)] == [
+        without_profile(r) for r in sorted(b.rows, key=key)
+    ]
 
 
 def test_interrupted_evaluation_resumes_without_recomputing(tmp_path):

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from marl_tsc.executor import ExecutorError, LocalPool, check_reachable, make_executor
+from marl_tsc.metrics import without_profile
 from marl_tsc.sweep import load_sweep, run_sweep
 
 
@@ -99,7 +100,7 @@ def _sweep(tmp_path: Path, extra: str = "") -> Path:
 
 def _rows(path: Path) -> list[tuple]:
     with path.open() as handle:
-        return sorted(tuple(v for k, v in r.items() if k != "wall_s") for r in csv.DictReader(handle))
+        return sorted(tuple(without_profile(r).values()) for r in csv.DictReader(handle))
 
 
 @pytest.mark.parametrize(

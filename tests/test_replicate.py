@@ -7,6 +7,7 @@ import json
 import pytest
 
 from marl_tsc import replicate as rep
+from marl_tsc.metrics import without_profile
 from marl_tsc.presets import load_preset
 
 
@@ -21,7 +22,7 @@ def _episodes(path):
     import csv
 
     with path.open() as handle:
-        return sorted(tuple(v for k, v in r.items() if k != "wall_s") for r in csv.DictReader(handle))
+        return sorted(tuple(without_profile(r).values()) for r in csv.DictReader(handle))
 
 
 def test_quick_replication_writes_every_artefact(quick):
@@ -98,3 +99,29 @@ def test_quick_replication_on_ray_equals_the_local_pool(quick, ray_instance, tmp
     assert _episodes(tmp_path / "eval" / "episodes.csv") == _episodes(quick / "eval" / "episodes.csv")
     ours, theirs = (json.loads((p / "results.json").read_text())["table4"] for p in (tmp_path, quick))
     assert ours == theirs
+
+
+def test_the_study_reports_its_time_inside_sumo(quick):
+    """Every training log row and evaluation row records the wall seconds its episode spent in
+    SUMO's step (more than nothing, less than the episode), and the report states the shares."""
+    import csv
+
+    results = json.loads((quick / "results.json").read_text())
+    profile = results["profile"]
+    for phase in ("training", "evaluation"):
+        assert 0 < profile[f"{phase}_sumo_s"] < profile[f"{phase}_episode_s"], phase
+    with (quick / "eval" / "episodes.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert all(0 < float(r["sumo_s"]) < float(r["wall_s"]) for r in rows)
+    with (quick / "training" / "P1_s0.csv").open() as handle:
+        log = list(csv.DictReader(handle))
+    assert all(0 < float(r["sumo_s"]) < float(r["wall_s"]) for r in log)
+    share = profile["evaluation_sumo_s"] / profile["evaluation_episode_s"]
+    assert f"evaluation {share:.0%}" in (quick / "report.md").read_text()
+
+
+def test_training_eta_extrapolates_the_pace_so_far():
+    from marl_tsc.pipeline import _training_eta
+
+    # 3 of 15 models in 6 minutes: 12 more at 2 minutes each
+    assert _training_eta(3, 15, 360.0) == "trained 3/15 models in 6.0 min; training ETA 24.0 min"

@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from marl_tsc.dqn import DQNConfig
+from marl_tsc.metrics import without_profile
 from marl_tsc.rollouts import ProcessEnv
 from marl_tsc.training import TrainConfig, train
 
@@ -21,8 +22,7 @@ def _train(**extra) -> tuple[list[dict], dict]:
         **extra,
     )
     agent = train(config)
-    drop = {"wall_s", "sim_seconds_per_s"}
-    return [{k: v for k, v in r.items() if k not in drop} for r in agent.log], agent.q.state_dict()
+    return [without_profile(r) for r in agent.log], agent.q.state_dict()
 
 
 def _same(a: tuple[list[dict], dict], b: tuple[list[dict], dict]) -> bool:
