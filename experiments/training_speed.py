@@ -4,9 +4,11 @@
 
 For each ``actors`` value K, in a fresh process: train ``episodes`` episodes of preset
 ``robust`` (K = 0: the simulation in the learner's process; K >= 1: K actor processes,
-:mod:`marl_tsc.rollouts`). Timed inside the learner: SUMO stepping (``Simulation.step``, only
-in-process), the batched forward pass choosing actions (``Learner.act``) and the learning steps
-(``learn_step``); the rest is env bookkeeping, replay and (K >= 1) waiting for actors.
+:mod:`marl_tsc.rollouts`). SUMO stepping is what every env measures itself (the training log's
+``sumo_s``: wall seconds inside SUMO's step, in whichever process the env runs, summed over the
+K envs); timed inside the learner: the batched forward pass choosing actions (``Learner.act``)
+and the learning steps (``learn_step``); the rest is env bookkeeping, replay and (K >= 1) waiting
+for actors. With K > 1 envs stepping at once, the SUMO share can pass 100%.
 ``--overlap`` adds each K >= 1 with ``overlap_learning`` (the learning step runs while the
 actors simulate). Reports
 wall time, simulated seconds per wall second, agent decisions per second and the fractions.
@@ -32,9 +34,8 @@ def measure(task: dict) -> dict:
 
     from marl_tsc import dqn, learner, training
     from marl_tsc.presets import load_preset
-    from marl_tsc.sim import Simulation
 
-    spent = {"sumo": 0.0, "act": 0.0, "learn": 0.0}
+    spent = {"act": 0.0, "learn": 0.0}
 
     def timed(part, fn):
         def wrapper(*args, **kwargs):
@@ -46,7 +47,6 @@ def measure(task: dict) -> dict:
 
         return wrapper
 
-    Simulation.step = timed("sumo", Simulation.step)
     learner.Learner.act = timed("act", learner.Learner.act)
     training.learn_step = timed("learn", dqn.learn_step)
     spec = load_preset("robust")
@@ -73,7 +73,7 @@ def measure(task: dict) -> dict:
         "sim_s_per_s": sim_seconds / wall,
         "decisions_per_s": decisions / wall,
         "updates": agent.updates,
-        "sumo_fraction": spent["sumo"] / wall,
+        "sumo_fraction": sum(row["sumo_s"] for row in agent.log) / wall,
         "act_fraction": spent["act"] / wall,
         "learn_fraction": spent["learn"] / wall,
     }
@@ -111,28 +111,16 @@ def main(argv: list[str] | None = None) -> int:
         "| act | learn |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    inline = next((r for r in rows if r["actors"] == 0), None)
-    # SUMO seconds per simulated second, measured in-process, carried to the actor rows
-    per_second = (
-        inline["sumo_fraction"] * inline["wall_s"] / (inline["sim_s_per_s"] * inline["wall_s"])
-        if inline
-        else None
-    )
     for r in rows:
-        if r["actors"] == 0:
-            sumo = f"{r['sumo_fraction']:.0%}"
-        elif per_second is not None:
-            sumo = f"~{per_second * r['sim_s_per_s']:.0%} (estimated)"
-        else:
-            sumo = "(in actors)"
+        sumo = f"{r['sumo_fraction']:.0%}"
         lines.append(
             f"| {r['actors']} | {'yes' if r['overlap'] else 'no'} | {r['agents']} | {r['wall_s']:.1f} | "
             f"{r['sim_s_per_s']:.0f} | {r['decisions_per_s']:.0f} | {r['updates']} | {sumo} | "
             f"{r['act_fraction']:.0%} | {r['learn_fraction']:.0%} |"
         )
     note = (
-        "In SUMO step for actor rows: the in-process run's SUMO seconds per simulated second times "
-        "the row's simulated seconds per wall second (the actors' own stepping is not timed)."
+        "In SUMO step: the envs' own seconds inside SUMO's step (training log column sumo_s, "
+        "measured in the actor processes too), summed, over the training's wall time."
     )
     text = "\n".join(lines) + f"\n\n{note}\n"
     write_text(args.out / "training_speed.md", text)

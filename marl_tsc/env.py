@@ -221,8 +221,7 @@ class TrafficSignalEnv(ParallelEnv):
     state of the traffic, so learners should bootstrap through it. At the end every agent's info
     holds ``"metrics"``: the metrics of :mod:`marl_tsc.metrics`, and ``"episode"``: Gymnasium's
     ``{"r": the agent's return, "l": decision steps, "t": simulated seconds}`` (reading a metric from
-    ``"episode"`` still works, deprecated) and ``"sumo_s"``: the wall seconds the episode spent
-    inside SUMO's step (a profile, not a metric), and the simulation is closed.
+    ``"episode"`` still works, deprecated), and the simulation is closed.
 
     ## Rendering
     ``render_mode="human"`` runs the same simulation in sumo-gui (through TraCI: libsumo has no
@@ -473,10 +472,9 @@ class TrafficSignalEnv(ParallelEnv):
         self._capture_view()
         if done:
             summary = self._summary()
-            sumo_s = self._last_sumo_s = self._sim.stepping_s
+            self._last_sumo_s = self._sim.stepping_s
             for agent, info in infos.items():
                 info["metrics"] = dict(summary)
-                info["sumo_s"] = sumo_s
                 info["episode"] = EpisodeStatistics(
                     self._returns[agent], self._decisions, summary["seconds"], summary
                 )
@@ -578,7 +576,9 @@ class TrafficSignalEnv(ParallelEnv):
             value = actions[agent]
             if isinstance(value, np.ndarray) and value.shape == ():
                 value = value.item()
-            if not isinstance(value, numbers.Integral) or isinstance(value, bool):
+            if type(value) is not int and (
+                not isinstance(value, numbers.Integral) or isinstance(value, bool)
+            ):
                 raise ValueError(f"action for agent {agent!r} must be an int, got {value!r}")
             if not (0 <= value < self.action_spaces[agent].n) or not self._masks[agent][value]:
                 valid = np.flatnonzero(self._masks[agent]).tolist()
@@ -591,8 +591,7 @@ class TrafficSignalEnv(ParallelEnv):
         returns the seconds simulated."""
         end = self._begin + self.horizon
         steps = max(0, min(seconds, round(end - self._sim.time())))
-        for _ in range(steps):
-            self._metrics.add(self._sim.step())
+        self._metrics.add(self._sim.advance(steps))
         return steps
 
     def _advance(self, seconds: int, in_yellow: list[bool]) -> None:
@@ -620,7 +619,7 @@ class TrafficSignalEnv(ParallelEnv):
 
     def _observations(self, state: TrafficState) -> dict[str, np.ndarray]:
         batch = self._observe(state)
-        return {a: batch[i] for i, a in enumerate(self.possible_agents) if a in self.agents}
+        return dict(zip(self.agents, batch, strict=True))  # every agent acts until the episode ends
 
     def _infos(self) -> dict[str, dict]:
         time = self._reading.time if self._reading is not None else 0.0

@@ -40,7 +40,7 @@ import warnings
 from dataclasses import dataclass
 from typing import Any
 
-from marl_tsc.sim import StepCounts
+from marl_tsc.sim import StepTotals
 
 
 @dataclass
@@ -61,16 +61,17 @@ class EpisodeMetrics:
     collisions: int = 0
     final_queue: float = 0.0
 
-    def add(self, reading: StepCounts) -> None:
-        """Count one simulated second."""
-        queue = float(reading.queue)
-        self.seconds += 1
-        self.halting_vehicle_seconds += queue
-        self.departed += reading.departed
-        self.arrived += reading.arrived
-        self.teleports += reading.teleports
-        self.collisions += reading.collisions
-        self.final_queue = queue
+    def add(self, totals: StepTotals) -> None:
+        """Count a run of simulated seconds (:meth:`marl_tsc.sim.Simulation.advance`)."""
+        if totals.seconds == 0:
+            return
+        self.seconds += totals.seconds
+        self.halting_vehicle_seconds += float(totals.halting_vehicle_seconds)
+        self.departed += totals.departed
+        self.arrived += totals.arrived
+        self.teleports += totals.teleports
+        self.collisions += totals.collisions
+        self.final_queue = float(totals.last_queue)
 
     def summary(
         self,

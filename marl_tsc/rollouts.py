@@ -13,6 +13,9 @@ simulations run at once while the learner does one batched forward pass for all 
 
 Every actor holds one libsumo simulation (one per process, as libsumo requires). Weights never
 travel: actions are chosen by the learner, so every actor always acts with the current network.
+After each ``wait()``, ``sumo_seconds`` is the env's
+:attr:`~marl_tsc.env.TrafficSignalEnv.sumo_seconds` (wall seconds inside SUMO's step: a profile
+that travels beside the results, never in them, so identical runs return identical results).
 """
 
 from __future__ import annotations
@@ -42,6 +45,10 @@ class InlineEnv:
         result, self._result = self._result, None
         return result
 
+    @property
+    def sumo_seconds(self) -> float:
+        return self.env.sumo_seconds
+
     def close(self) -> None:
         self.env.close()
 
@@ -59,13 +66,13 @@ def _serve(conn: Any, env_kwargs: dict[str, Any]) -> None:
             if command == "close":
                 break
             if broken is not None:
-                conn.send(("error", broken))
+                conn.send(("error", broken, 0.0))
                 continue
             try:
                 result = env.reset(seed=argument) if command == "reset" else env.step(argument)
-                conn.send(("ok", result))
+                conn.send(("ok", result, env.sumo_seconds))
             except Exception as err:
-                conn.send(("error", f"{type(err).__name__}: {err}"))
+                conn.send(("error", f"{type(err).__name__}: {err}", 0.0))
     except (EOFError, KeyboardInterrupt):
         pass
     finally:
@@ -83,6 +90,7 @@ class ProcessEnv:
         self._process = context.Process(target=_serve, args=(child, env_kwargs), daemon=True)
         self._process.start()
         child.close()
+        self.sumo_seconds = 0.0
 
     def reset_async(self, seed: int) -> None:
         self._conn.send(("reset", seed))
@@ -92,7 +100,7 @@ class ProcessEnv:
 
     def wait(self) -> Any:
         try:
-            status, result = self._conn.recv()
+            status, result, self.sumo_seconds = self._conn.recv()
         except (EOFError, OSError) as err:
             raise RuntimeError(f"actor process {self._process.pid} died ({err})") from err
         if status == "error":
@@ -114,11 +122,11 @@ class _EnvServer:
     def __init__(self, env_kwargs: dict[str, Any]) -> None:
         self.env = TrafficSignalEnv(**env_kwargs)
 
-    def reset(self, seed: int) -> Any:
-        return self.env.reset(seed=seed)
+    def reset(self, seed: int) -> tuple[Any, float]:
+        return self.env.reset(seed=seed), self.env.sumo_seconds
 
-    def step(self, actions: dict[str, int]) -> Any:
-        return self.env.step(actions)
+    def step(self, actions: dict[str, int]) -> tuple[Any, float]:
+        return self.env.step(actions), self.env.sumo_seconds
 
     def close(self) -> None:
         self.env.close()
@@ -131,6 +139,7 @@ class RayEnv:
         self.ray = ray
         self.actor = ray.remote(num_cpus=1)(_EnvServer).remote(env_kwargs)
         self._ref: Any = None
+        self.sumo_seconds = 0.0
 
     def reset_async(self, seed: int) -> None:
         self._ref = self.actor.reset.remote(seed)
@@ -140,7 +149,8 @@ class RayEnv:
 
     def wait(self) -> Any:
         ref, self._ref = self._ref, None
-        return self.ray.get(ref)
+        result, self.sumo_seconds = self.ray.get(ref)
+        return result
 
     def close(self) -> None:
         try:

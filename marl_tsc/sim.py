@@ -5,9 +5,10 @@ and silently replaces a running one when started again, so :meth:`Simulation.sta
 while any simulation is live in this process (:class:`SimulationAlreadyRunning`). Parallel
 simulations are separate processes, never threads.
 
-Every simulated second is read through subscriptions (:meth:`Simulation.step`: totals per edge,
-one value per incoming edge); per-lane arrays are read only at decision steps
-(:meth:`Simulation.read_lanes`), in a fixed lane order.
+Every simulated second is read through subscriptions (totals per edge, one value per incoming
+edge): :meth:`Simulation.advance` steps a run of seconds and sums them in one loop (what the env
+uses), :meth:`Simulation.step` returns one second's; per-lane arrays are read only at decision
+steps (:meth:`Simulation.read_lanes`), in a fixed lane order.
 Nothing happens at import time: libsumo is imported, and SUMO_HOME resolved, on the first start.
 
 ``SimConfig.gui=True`` runs the same simulation in sumo-gui through TraCI instead (libsumo has no
@@ -133,6 +134,36 @@ class StepCounts:
     arrived: int
     teleports: int
     collisions: int
+
+
+@dataclass
+class StepTotals:
+    """What a run of one-second steps produced, summed (:meth:`Simulation.advance`).
+
+    Attributes:
+        seconds: one-second steps simulated.
+        halting_vehicle_seconds: :attr:`StepCounts.queue` summed over the steps (vehicle-seconds).
+        last_queue: :attr:`StepCounts.queue` of the last step (vehicles; 0 when none ran).
+        departed, arrived, teleports, collisions: :class:`StepCounts`' vehicles, summed.
+    """
+
+    seconds: int = 0
+    halting_vehicle_seconds: int = 0
+    last_queue: int = 0
+    departed: int = 0
+    arrived: int = 0
+    teleports: int = 0
+    collisions: int = 0
+
+    def add(self, counts: StepCounts) -> None:
+        """Count one more second."""
+        self.seconds += 1
+        self.halting_vehicle_seconds += counts.queue
+        self.last_queue = counts.queue
+        self.departed += counts.departed
+        self.arrived += counts.arrived
+        self.teleports += counts.teleports
+        self.collisions += counts.collisions
 
 
 @dataclass(frozen=True)
@@ -313,6 +344,49 @@ class Simulation:
             raise SimulationError(f"SUMO failed during a step{hint}: {err}") from err
         self.stepping_s += time.perf_counter() - started
         return self.counts()
+
+    def advance(self, seconds: int) -> StepTotals:
+        """Advance ``seconds`` one-second steps; return their per-second totals, summed (the
+        same numbers as :meth:`step` every second, without a Python object per second)."""
+        sumo = self._api()
+        run_step, clock = sumo.simulationStep, time.perf_counter
+        edges = sumo.edge.getAllSubscriptionResults if self.config.queue_edges else None
+        lanes = sumo.lane.getAllSubscriptionResults if self.config.queue_lanes else None
+        simulation = sumo.simulation.getSubscriptionResults
+        halting = LAST_STEP_VEHICLE_HALTING_NUMBER
+        queue_sum = departed = arrived = teleports = collisions = queue = 0
+        stepping = 0.0
+        for _ in range(seconds):
+            started = clock()
+            try:
+                run_step()
+            except self._errors as err:
+                hint = " (sumo-gui closed?)" if self.config.gui else ""
+                raise SimulationError(f"SUMO failed during a step{hint}: {err}") from err
+            stepping += clock() - started
+            queue = 0
+            if edges is not None:
+                for values in edges().values():
+                    queue += values[halting]
+            if lanes is not None:
+                for values in lanes().values():
+                    queue += values[halting]
+            queue_sum += queue
+            sim = simulation()
+            departed += sim[VAR_DEPARTED_VEHICLES_NUMBER]
+            arrived += sim[VAR_ARRIVED_VEHICLES_NUMBER]
+            teleports += sim[VAR_TELEPORT_STARTING_VEHICLES_NUMBER]
+            collisions += sim[VAR_COLLIDING_VEHICLES_NUMBER]
+        self.stepping_s += stepping
+        return StepTotals(
+            seconds=seconds,
+            halting_vehicle_seconds=int(queue_sum),
+            last_queue=int(queue),
+            departed=int(departed),
+            arrived=int(arrived),
+            teleports=int(teleports),
+            collisions=int(collisions),
+        )
 
     def counts(self) -> StepCounts:
         """The per-second totals of the last step."""

@@ -106,7 +106,8 @@ def train(
     """Train (or resume, when ``config.checkpoint`` exists) and return the learner.
 
     After every episode a log row is appended to ``learner.log`` (episode metrics, return,
-    mean loss, epsilon, per-phase action counts, simulated seconds per wall second), passed to
+    mean loss, epsilon, per-phase action counts, and the profile :data:`~marl_tsc.metrics.PROFILE_KEYS`:
+    the episode's wall seconds, simulated seconds per wall second, wall seconds inside SUMO's step), passed to
     ``on_episode``, and the checkpoint is written. ``config.validate_every`` > 0 needs
     ``validate``; the validated model with the lowest score is kept in
     :func:`~marl_tsc.learner.best_checkpoint`. ``config.actors`` > 0 runs the simulations in
@@ -336,7 +337,8 @@ def run_training(
         for k, infos in ended:
             episode = running.pop(k)
             learner.episode += 1
-            finished(_log_row(learner, episode, next(iter(infos.values()))))
+            metrics = next(iter(infos.values()))["metrics"]
+            finished(_log_row(learner, episode, metrics, envs[k].sumo_seconds))
             start(k)
 
 
@@ -366,9 +368,8 @@ def store(
         learner.buffer.add(obs, first_actions, discounted, next_obs, terminated, next_mask, steps)
 
 
-def _log_row(learner: Learner, episode: _Episode, info: dict) -> dict[str, float]:
+def _log_row(learner: Learner, episode: _Episode, metrics: dict, sumo_s: float) -> dict[str, float]:
     wall = time.perf_counter() - episode.started
-    metrics = info["metrics"]
     row = {
         "episode": episode.index,
         **metrics,
@@ -378,7 +379,7 @@ def _log_row(learner: Learner, episode: _Episode, info: dict) -> dict[str, float
         "decisions": float(learner.decisions),
         "sim_seconds_per_s": metrics["seconds"] / wall,
         "wall_s": wall,
-        "sumo_s": info["sumo_s"],
+        "sumo_s": sumo_s,
     }
     row |= {f"action_{k}": int(c) for k, c in enumerate(episode.counts)}
     return row

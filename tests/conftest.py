@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 import marl_tsc
+from marl_tsc.sim import Simulation, StepTotals
 
 ROOT = Path(__file__).resolve().parent.parent
 SINGLE = ROOT / "networks" / "single"
@@ -26,6 +27,21 @@ def make_env():
     yield make
     for env in made:
         env.close()
+
+
+@pytest.fixture
+def stepwise(monkeypatch):
+    """Every simulation advances through ``Simulation.step``, once per second, so that a test can
+    spy on every simulated second; the env's fused ``advance`` gives the same totals
+    (tests/test_sim.py::test_advance_sums_what_step_reads_every_second)."""
+
+    def advance(self, seconds):
+        totals = StepTotals()
+        for _ in range(seconds):
+            totals.add(self.step())
+        return totals
+
+    monkeypatch.setattr(Simulation, "advance", advance)
 
 
 @pytest.fixture(scope="session")

@@ -108,6 +108,7 @@ def _green_seconds(make_env, monkeypatch, name, routes):
     return {name: shown.count(phases[name]) for name in RING}, len(set(shown))
 
 
+@pytest.mark.usefixtures("stepwise")  # spies on every simulated second
 @pytest.mark.parametrize("name", ["actuated", "delay_based"])
 def test_sumo_programs_switch_and_starve_an_empty_approach(name, make_env, monkeypatch, tmp_path):
     flows = [
@@ -176,6 +177,7 @@ def test_longest_queue_first_picks_the_longest_served_queue(make_env):
     assert controller.act({"C": None}, infos) == {"C": 1}
 
 
+@pytest.mark.usefixtures("stepwise")  # spies on every simulated second
 def test_identical_seeds_give_identical_arrivals_across_controllers(make_env, monkeypatch):
     loaded: list[list[str]] = []
     original = Simulation.step

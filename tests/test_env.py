@@ -67,6 +67,7 @@ def _record_signals(env, monkeypatch):
     return shown
 
 
+@pytest.mark.usefixtures("stepwise")  # spies on every simulated second
 def test_extend_keeps_phase_and_change_shows_yellow_on_links_losing_green(make_env, monkeypatch):
     env = make_env()
     env.reset(seed=0)

@@ -9,6 +9,7 @@ from marl_tsc.sim import Simulation
 LANES = [f"{a}-C_{i}" for a in "NESW" for i in range(3)]
 
 
+@pytest.mark.usefixtures("stepwise")  # spies on every simulated second
 def test_metrics_match_direct_per_second_queries(make_env, monkeypatch):
     seen = {"halting": 0, "departed": 0, "arrived": 0, "seconds": 0}
     original = Simulation.step

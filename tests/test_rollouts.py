@@ -22,6 +22,8 @@ def _train(**extra) -> tuple[list[dict], dict]:
         **extra,
     )
     agent = train(config)
+    # each env's seconds inside SUMO's step reach the log, from actor processes too
+    assert all(0 < r["sumo_s"] < r["wall_s"] for r in agent.log)
     return [without_profile(r) for r in agent.log], agent.q.state_dict()
 
 

@@ -45,6 +45,25 @@ def test_subscription_reads_equal_direct_queries(groups):
         assert busy > 50  # the comparison saw real queues
 
 
+def test_advance_sums_what_step_reads_every_second():
+    """The env's fused loop (advance) gives the per-second reads' totals, in uneven chunks."""
+    groups = {
+        "queue_edges": ("N-C", "E-C"),
+        "queue_lanes": tuple(f"{a}-C_{i}" for a in "SW" for i in range(3)),
+    }
+    with Simulation(_config(seed=3, **groups)) as sim:
+        per_second = [sim.step() for _ in range(450)]
+    with Simulation(_config(seed=3, **groups)) as sim:
+        chunks = [sim.advance(n) for n in (0, 1, 7, 150, 292)]
+        assert sim.time() == 450.0 and sim.stepping_s > 0
+    assert [c.seconds for c in chunks] == [0, 1, 7, 150, 292]
+    assert sum(c.halting_vehicle_seconds for c in chunks) == sum(c.queue for c in per_second) > 1000
+    assert chunks[-1].last_queue == per_second[-1].queue and chunks[0].last_queue == 0
+    for name in ("departed", "arrived", "teleports", "collisions"):
+        assert sum(getattr(c, name) for c in chunks) == sum(getattr(p, name) for p in per_second), name
+    assert sum(c.departed for c in chunks) > 100
+
+
 def test_second_simulation_in_a_process_is_refused(make_env):
     first = Simulation(_config()).start()
     try:

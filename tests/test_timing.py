@@ -63,6 +63,7 @@ def _check_episode(env, all_red: int, seed: int = 0) -> int:
     return changes
 
 
+@pytest.mark.usefixtures("stepwise")  # spies on every simulated second
 def test_fixed_steps_show_yellow_inside_a_constant_step():
     env = marl_tsc.parallel_env(net="grid2x2", demand="P1", horizon=205, timing="fixed_step")
     assert set(env.all_red.values()) == {0}
@@ -84,6 +85,7 @@ def _with_all_red(tmp_path, seconds: int):
     return net, base.scenario.route_files
 
 
+@pytest.mark.usefixtures("stepwise")  # spies on every simulated second
 def test_fixed_steps_show_the_programs_all_red_clearance(tmp_path):
     net, routes = _with_all_red(tmp_path, 2)
     assert {all_red_seconds(j) for j in read_network(net).junctions.values()} == {2}

@@ -33,6 +33,7 @@ def _grid_with_unused_indices(tmp_path, shift_links: int = UNUSED, extra_signals
     return net, base.scenario.route_files, tls
 
 
+@pytest.mark.usefixtures("stepwise")  # spies on every simulated second
 @pytest.mark.parametrize("phases", ["auto", "program"])
 def test_unused_signal_indices_are_read_and_stay_red(tmp_path, phases):
     net, routes, tls = _grid_with_unused_indices(tmp_path)
