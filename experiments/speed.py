@@ -22,8 +22,13 @@ observation, reward and info, constructed outside the timer; its ``num_seconds``
 simulated seconds are read from its own clock and asserted equal (within
 one decision step). ``--same-traffic``: the lights run the network's own programs in both envs.
 A ``.sumocfg`` network runs from its own begin time. Reports simulated
-seconds per wall second, decisions per second (agent decisions), both ratios, and the peak
-resident memory of the process; the median over repeats with min and max. Writes ``speed.csv``
+seconds per wall second, decisions per second (agent decisions), both ratios, the peak
+resident memory of the process, and env / raw in process CPU time (on a shared VM, steal time
+and other load move the wall clock, not the CPU time of the process); the median over repeats
+with min and max. ``env / its own SUMO step``: the env's wall time over the seconds it spent
+inside ``simulationStep`` in the same run (``env.sumo_seconds``), the overhead measured on one
+clock in one process, so it does not move with the machine's speed between runs (it leaves out
+what the subscriptions cost inside SUMO's step, which ``raw`` does not pay). Writes ``speed.csv``
 and ``speed.md``.
 """
 
@@ -72,6 +77,7 @@ def measure(task: dict) -> dict:
     log = Path(task["out"]) / f"signals-{Path(task['net']).name}-{task['repeat']}.json"
     decisions = 0
     start = time.perf_counter()
+    cpu_start = time.process_time()
     if task["mode"] == "raw":
         with Simulation(config) as sim:
             step = sim.api.simulationStep
@@ -90,6 +96,7 @@ def measure(task: dict) -> dict:
             fixed_ts=bool(task.get("same_traffic")),
         )
         start = time.perf_counter()
+        cpu_start = time.process_time()
         peer.reset()
         rng = np.random.default_rng(task["seed"])
         done = False
@@ -100,13 +107,16 @@ def measure(task: dict) -> dict:
             done = dones["__all__"]
         simulated = peer.sim_step - begin
         wall = time.perf_counter() - start
+        cpu = time.process_time() - cpu_start
         peer.close()
         start = time.perf_counter() - wall
+        cpu_start = time.process_time() - cpu
     elif task["mode"] == "replay":
         changes: dict[int, list] = {}
         for t, tls, state in json.loads(log.read_text()):
             changes.setdefault(round(t - begin), []).append((tls, state))
         start = time.perf_counter()
+        cpu_start = time.process_time()
         with Simulation(config) as sim:
             step, set_state = sim.api.simulationStep, sim.api.trafficlight.setRedYellowGreenState
             for t in range(task["horizon"]):
@@ -130,10 +140,14 @@ def measure(task: dict) -> dict:
             decisions += len(actions)
         simulated = next(iter(infos.values()))["time"] - begin
         wall = time.perf_counter() - start
+        in_sumo = env.sumo_seconds
+        cpu = time.process_time() - cpu_start
         log.parent.mkdir(parents=True, exist_ok=True)
         log.write_text(json.dumps(shown))
         start = time.perf_counter() - wall
+        cpu_start = time.process_time() - cpu
     wall = time.perf_counter() - start
+    cpu = time.process_time() - cpu_start
     if task["mode"] in ("raw", "replay"):
         simulated = task["horizon"]  # stepped exactly that many 1-s steps
     # like for like: every mode must have simulated the same seconds (sumo-rl ends within a step)
@@ -146,6 +160,8 @@ def measure(task: dict) -> dict:
         **task,
         "agents": len(env.possible_agents),
         "wall_s": wall,
+        "cpu_s": cpu,
+        "sumo_s": in_sumo if task["mode"] == "env" else float("nan"),
         "simulated_s": simulated,
         "sim_s_per_s": simulated / wall,
         "decisions_per_s": decisions / wall,
@@ -210,13 +226,13 @@ def main(argv: list[str] | None = None) -> int:
     write_csv(args.out / "speed.csv", rows)
     lines = [
         "| network | agents | raw sim-s/s | replay sim-s/s | env sim-s/s | env / raw | env / replay "
-        "| decisions/s | peak MiB (env) |"
+        "| decisions/s | peak MiB (env) | env / raw, CPU time | env / its own SUMO step |"
         + (
             " sumo-rl sim-s/s | sumo-rl decisions/s | env speed-up over sumo-rl (sim-s/s) |"
             if args.sumo_rl
             else ""
         ),
-        "|---|---|---|---|---|---|---|---|---|" + ("---|---|---|" if args.sumo_rl else ""),
+        "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|---|" if args.sumo_rl else ""),
     ]
     for net in args.nets:
         raw = [r for r in rows if r["net"] == net and r["mode"] == "raw"]
@@ -224,6 +240,8 @@ def main(argv: list[str] | None = None) -> int:
         replay = [r for r in rows if r["net"] == net and r["mode"] == "replay"]
         ratios = [e["wall_s"] / r["wall_s"] for e, r in zip(env, raw, strict=True)]
         overhead = [e["wall_s"] / r["wall_s"] for e, r in zip(env, replay, strict=True)]
+        cpu_ratios = [e["cpu_s"] / r["cpu_s"] for e, r in zip(env, raw, strict=True)]
+        own = [e["wall_s"] / e["sumo_s"] for e in env]  # one run, one clock: immune to machine drift
 
         def spread(values: list[float], fmt: str = ".0f") -> str:
             return f"{statistics.median(values):{fmt}} [{min(values):{fmt}}, {max(values):{fmt}}]"
@@ -232,7 +250,8 @@ def main(argv: list[str] | None = None) -> int:
             f"| {Path(net).name} | {env[0]['agents']} | {spread([r['sim_s_per_s'] for r in raw])} | "
             f"{spread([r['sim_s_per_s'] for r in replay])} | {spread([e['sim_s_per_s'] for e in env])} | "
             f"{spread(ratios, '.2f')} | {spread(overhead, '.2f')} | "
-            f"{spread([e['decisions_per_s'] for e in env])} | {spread([e['peak_mib'] for e in env])} |"
+            f"{spread([e['decisions_per_s'] for e in env])} | {spread([e['peak_mib'] for e in env])} | "
+            f"{spread(cpu_ratios, '.2f')} | {spread(own, '.2f')} |"
         )
         if args.sumo_rl:
             peer = [r for r in rows if r["net"] == net and r["mode"] == "sumo_rl"]

@@ -1,0 +1,97 @@
+"""Find junction deadlocks: vehicles standing inside a junction whose exits are free.
+
+    python experiments/junction_deadlock.py --net ../shared/scenarios/cologne3/cologne3.sumocfg \
+        --controller dqn --checkpoint results/resco/cologne3/models/s0/model.best.pt --seed 100005
+
+Runs one episode of ``--controller`` in the env of ``--preset`` (default ``resco``) and, every
+``--every`` simulated seconds, counts the vehicles that stand (speed < 0.1 m/s) on a junction's
+internal lanes for more than ``--stuck`` seconds while the edge they go to next holds fewer
+vehicles than it has lanes: they do not wait for space, they wait for each other (a deadlock
+SUMO resolves only by teleporting, or by ``--ignore-junction-blocker``). Prints one line per
+check (halting vehicles in the network, such stuck vehicles, per junction) and, for the first
+check that finds any, every stuck vehicle with its internal lane and exit; then the episode's
+metrics. ``--sumo-arg`` adds SUMO options (e.g. ``--sumo-arg=--ignore-junction-blocker
+--sumo-arg=60``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections import Counter
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from marl_tsc.controllers import make_controller  # noqa: E402
+from marl_tsc.env import TrafficSignalEnv  # noqa: E402
+from marl_tsc.presets import load_preset  # noqa: E402
+
+
+def stuck_vehicles(api: object, stuck_s: float) -> list[dict]:
+    """Vehicles standing on internal lanes for more than ``stuck_s`` s whose next edge has room
+    (fewer vehicles than lanes); each with its vehicle id, internal lane, wait (s) and exit."""
+    found = []
+    for vehicle in api.vehicle.getIDList():
+        lane = api.vehicle.getLaneID(vehicle)
+        if not lane.startswith(":") or api.vehicle.getSpeed(vehicle) >= 0.1:
+            continue
+        wait = api.vehicle.getWaitingTime(vehicle)
+        route, index = api.vehicle.getRoute(vehicle), api.vehicle.getRouteIndex(vehicle)
+        exit_edge = route[index + 1] if index + 1 < len(route) else None
+        if wait <= stuck_s or exit_edge is None:
+            continue
+        if api.edge.getLastStepVehicleNumber(exit_edge) < api.edge.getLaneNumber(exit_edge):
+            found.append({"vehicle": vehicle, "lane": lane, "wait_s": wait, "exit": exit_edge})
+    return found
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--net", required=True, help="scenario (.sumocfg, or a named network)")
+    parser.add_argument("--controller", default="max_pressure")
+    parser.add_argument("--checkpoint", help="model of --controller dqn")
+    parser.add_argument("--preset", default="resco", help="the env options (default: resco)")
+    parser.add_argument("--seed", type=int, default=100000, help="SUMO seed (evaluation run r: 100000 + r)")
+    parser.add_argument("--every", type=int, default=300, help="seconds between checks")
+    parser.add_argument("--stuck", type=float, default=60.0, help="seconds standing that count as stuck")
+    parser.add_argument("--sumo-arg", action="append", default=[], help="an extra SUMO argument")
+    args = parser.parse_args(argv)
+    options = dict(load_preset(args.preset).env)
+    options["sumo_args"] = [*options.get("sumo_args", []), *args.sumo_arg]
+    env = TrafficSignalEnv(net=args.net, **options)
+    settings = {"checkpoint": args.checkpoint} if args.checkpoint else {}
+    controller = make_controller(args.controller, **settings)
+    observations, infos = env.reset(seed=args.seed)
+    controller.reset(env, args.seed)
+    next_check, listed = env.scenario.begin + args.every, False
+    while env.agents:
+        observations, _, _, _, infos = env.step(controller.act(observations, infos))
+        if not env.agents or env.simulation.time() < next_check:
+            continue
+        next_check += args.every
+        api = env.simulation.api
+        stuck = stuck_vehicles(api, args.stuck)
+        halting = sum(
+            api.edge.getLastStepHaltingNumber(e) for e in api.edge.getIDList() if not e.startswith(":")
+        )
+        junctions = Counter(v["lane"][1:].rsplit("_", 2)[0] for v in stuck)
+        print(
+            f"t={env.simulation.time():.0f} s: {halting} halting, "
+            f"{len(stuck)} stuck inside junctions {dict(junctions)}"
+        )
+        if stuck and not listed:
+            listed = True
+            for v in stuck:
+                where = f"on {v['lane']}, standing {v['wait_s']:.0f} s"
+                print(f"    {v['vehicle']} {where}, exit {v['exit']} has room")
+    metrics = next(iter(infos.values()))["metrics"]
+    print("episode:", {k: round(metrics[k], 2) for k in ("delay", "avg_queue", "throughput", "final_queue")})
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
