@@ -37,7 +37,7 @@ on: stopped time (``avg_queue``) and time loss (``delay``); two metrics of one f
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from marl_tsc.sim import StepTotals
@@ -53,25 +53,12 @@ class EpisodeMetrics:
     """
 
     n_lanes: int
-    seconds: int = 0
-    halting_vehicle_seconds: float = 0.0
-    departed: int = 0
-    arrived: int = 0
-    teleports: int = 0
-    collisions: int = 0
-    final_queue: float = 0.0
+    totals: StepTotals = field(default_factory=StepTotals)
+    """the episode's per-second counts so far, summed"""
 
     def add(self, totals: StepTotals) -> None:
         """Count a run of simulated seconds (:meth:`marl_tsc.sim.Simulation.advance`)."""
-        if totals.seconds == 0:
-            return
-        self.seconds += totals.seconds
-        self.halting_vehicle_seconds += float(totals.halting_vehicle_seconds)
-        self.departed += totals.departed
-        self.arrived += totals.arrived
-        self.teleports += totals.teleports
-        self.collisions += totals.collisions
-        self.final_queue = float(totals.last_queue)
+        self.totals.merge(totals)
 
     def summary(
         self,
@@ -83,19 +70,21 @@ class EpisodeMetrics:
         """The metrics table above; ``time_loss``, ``delay``, ``travel_time`` and
         ``waiting_time`` come from SUMO's trip records
         (:meth:`marl_tsc.sim.Simulation.trip_statistics`, :meth:`~marl_tsc.sim.Simulation.trip_totals`)."""
+        t = self.totals
+        halting = float(t.halting_vehicle_seconds)
         return {
-            "avg_queue": self.halting_vehicle_seconds / max(1, self.seconds * self.n_lanes),
-            "avg_wait": self.halting_vehicle_seconds / max(1, self.departed),
+            "avg_queue": halting / max(1, t.seconds * self.n_lanes),
+            "avg_wait": halting / max(1, t.departed),
             "time_loss": float(time_loss),
             "delay": float(delay),
             "travel_time": float(travel_time),
             "waiting_time": float(waiting_time),
-            "throughput": float(self.arrived),
-            "departed": float(self.departed),
-            "final_queue": self.final_queue,
-            "teleports": float(self.teleports),
-            "collisions": float(self.collisions),
-            "seconds": float(self.seconds),
+            "throughput": float(t.arrived),
+            "departed": float(t.departed),
+            "final_queue": float(t.last_queue),
+            "teleports": float(t.teleports),
+            "collisions": float(t.collisions),
+            "seconds": float(t.seconds),
         }
 
 

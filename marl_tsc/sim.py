@@ -155,15 +155,29 @@ class StepTotals:
     teleports: int = 0
     collisions: int = 0
 
-    def add(self, counts: StepCounts) -> None:
-        """Count one more second."""
-        self.seconds += 1
-        self.halting_vehicle_seconds += counts.queue
-        self.last_queue = counts.queue
-        self.departed += counts.departed
-        self.arrived += counts.arrived
-        self.teleports += counts.teleports
-        self.collisions += counts.collisions
+    def merge(self, other: StepTotals) -> None:
+        """Add the seconds of ``other``, which follow these."""
+        self.seconds += other.seconds
+        self.halting_vehicle_seconds += other.halting_vehicle_seconds
+        self.departed += other.departed
+        self.arrived += other.arrived
+        self.teleports += other.teleports
+        self.collisions += other.collisions
+        if other.seconds:
+            self.last_queue = other.last_queue
+
+    @classmethod
+    def of_second(cls, counts: StepCounts) -> StepTotals:
+        """The totals of one second's :class:`StepCounts`."""
+        return cls(
+            1,
+            counts.queue,
+            counts.queue,
+            counts.departed,
+            counts.arrived,
+            counts.teleports,
+            counts.collisions,
+        )
 
 
 @dataclass(frozen=True)

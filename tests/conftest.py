@@ -38,7 +38,7 @@ def stepwise(monkeypatch):
     def advance(self, seconds):
         totals = StepTotals()
         for _ in range(seconds):
-            totals.add(self.step())
+            totals.merge(StepTotals.of_second(self.step()))
         return totals
 
     monkeypatch.setattr(Simulation, "advance", advance)
