@@ -3,6 +3,7 @@ only that they run and write their tables is checked here)."""
 
 from __future__ import annotations
 
+import csv
 import subprocess
 import sys
 
@@ -78,7 +79,9 @@ def test_training_speed_runs_tiny(tmp_path):
         *("--out", str(tmp_path)),
     )
     assert "| 0 | no | 1 |" in stdout and "| 1 | no | 1 |" in stdout and "| 1 | yes | 1 |" in stdout
-    assert "(estimated)" in stdout
+    with (tmp_path / "training_speed.csv").open() as handle:
+        shares = [float(row["sumo_fraction"]) for row in csv.DictReader(handle)]
+    assert len(shares) == 3 and all(0 < share < 1 for share in shares), shares  # measured in actors too
 
 
 def test_seed_sweep_and_preset_comparison_run_tiny(tmp_path):
