@@ -17,6 +17,7 @@ Tables, plots and the report are the caller's (:mod:`marl_tsc.paper_report` for 
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Sequence
@@ -244,7 +245,7 @@ def _profile(trained: dict[str, TrainedModel], evaluations: Sequence[Evaluation]
     before it was recorded) are left out of both sums."""
 
     def sums(rows: list[dict]) -> tuple[float, float]:
-        timed = [r for r in rows if r.get("sumo_s") is not None and r["sumo_s"] == r["sumo_s"]]
+        timed = [r for r in rows if not math.isnan(r.get("sumo_s", math.nan))]
         return sum(r["sumo_s"] for r in timed), sum(r["wall_s"] for r in timed)
 
     training = sums([row for model in trained.values() for row in model.log])
