@@ -354,10 +354,13 @@ class Simulation:
         try:
             sumo.simulationStep()
         except self._errors as err:
-            hint = " (sumo-gui closed?)" if self.config.gui else ""
-            raise SimulationError(f"SUMO failed during a step{hint}: {err}") from err
+            raise self._step_failed(err) from err
         self.stepping_s += time.perf_counter() - started
         return self.counts()
+
+    def _step_failed(self, err: BaseException) -> SimulationError:
+        hint = " (sumo-gui closed?)" if self.config.gui else ""
+        return SimulationError(f"SUMO failed during a step{hint}: {err}")
 
     def advance(self, seconds: int) -> StepTotals:
         """Advance ``seconds`` one-second steps; return their per-second totals, summed (the
@@ -375,8 +378,7 @@ class Simulation:
             try:
                 run_step()
             except self._errors as err:
-                hint = " (sumo-gui closed?)" if self.config.gui else ""
-                raise SimulationError(f"SUMO failed during a step{hint}: {err}") from err
+                raise self._step_failed(err) from err
             stepping += clock() - started
             queue = 0
             if edges is not None:
