@@ -14,7 +14,6 @@ means), ``tuned.json`` (per pattern and baseline: the options of the selected co
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import sys
 from pathlib import Path
@@ -22,11 +21,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from marl_tsc.evaluation import evaluate  # noqa: E402
 from marl_tsc.files import write_csv, write_json, write_text  # noqa: E402
 from marl_tsc.presets import load_preset  # noqa: E402
 from marl_tsc.seeds import VALIDATION_BASE  # noqa: E402
 from marl_tsc.tables import markdown_table  # noqa: E402
+from marl_tsc.tuning import configurations, tune  # noqa: E402
 
 GRIDS: dict[str, dict[str, list]] = {
     "fixed": {
@@ -64,27 +63,7 @@ DEFAULTS = {
     "lqf": {},
 }
 """The grid point equal to each controller's defaults: the untuned baseline, for comparison."""
-
-
-def configurations(grids: dict[str, dict[str, list]] = GRIDS) -> dict[str, tuple[str, dict]]:
-    """Label -> (baseline, options) for every point of every grid."""
-    out = {}
-    for baseline, grid in grids.items():
-        for values in itertools.product(*grid.values()):
-            options = dict(zip(grid, values, strict=True))
-            label = "__".join([baseline, *(f"{k}={_text(v)}" for k, v in options.items())])
-            out[label] = (baseline, options)
-    return out
-
-
-def _text(value: object) -> str:
-    return (
-        "-".join(f"{v:g}" for v in value)
-        if isinstance(value, list)
-        else f"{value:g}"
-        if isinstance(value, float)
-        else str(value)
-    )
+REPORTED = ("avg_queue", "delay", "waiting_time")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -101,22 +80,28 @@ def main(argv: list[str] | None = None) -> int:
     env_options = {k: v for k, v in load_preset(args.preset).env.items() if k in ("delta", "yellow")}
     grids = {b: g for b, g in GRIDS.items() if args.only is None or b in args.only}
     configs = configurations(grids)
-    options = {label: {"controller": b, **{k: tuple(v) if isinstance(v, list) else v for k, v in o.items()}}
-               for label, (b, o) in configs.items()}  # fmt: skip
     rows, tuned = [], {}
     for pattern in args.patterns:
-        result = evaluate(
-            "single", [pattern], list(configs), args.runs, args.out / f"eval_{pattern}", workers=args.workers,
-            seed=VALIDATION_BASE, reference=None, env_options=env_options, controller_options=options,
+        found = tune(
+            "single", [pattern], grids, args.runs, args.out / f"eval_{pattern}", metric="avg_queue",
+            env_options=env_options, workers=args.workers,
         )  # fmt: skip
-        means = {(s["controller"], s["metric"]): s["mean"] for s in result.summary}
-        for label, (baseline, opts) in configs.items():
-            row = {"pattern": pattern, "baseline": baseline, "label": label, "options": json.dumps(opts)}
-            rows.append(row | {m: means[(label, m)] for m in ("avg_queue", "delay", "waiting_time")})
+        mine = [{"pattern": pattern, **r} for r in found.rows]
+        rows += [{k: r[k] for k in ("pattern", "baseline", "label", "options", *REPORTED)} for r in mine]
         for baseline in grids:
-            mine = [r for r in rows if r["pattern"] == pattern and r["baseline"] == baseline]
-            best = min(mine, key=lambda r: r["avg_queue"])
-            default = next((r for r in mine if json.loads(r["options"]) == DEFAULTS[baseline]), None)
+            best = next(
+                r
+                for r in mine
+                if json.loads(r["options"]) == found.selected[baseline] and r["baseline"] == baseline
+            )
+            default = next(
+                (
+                    r
+                    for r in mine
+                    if r["baseline"] == baseline and json.loads(r["options"]) == DEFAULTS[baseline]
+                ),
+                None,
+            )
             tuned.setdefault(pattern, {})[baseline] = {"best": best, "default": default}
     write_csv(args.out / "search.csv", rows)
     selected = {p: {b: json.loads(t["best"]["options"]) for b, t in bs.items()} for p, bs in tuned.items()}

@@ -9,7 +9,10 @@ metric (time loss + departure delay of every scheduled vehicle, s/veh). For ever
 learner trains once per training seed; the baselines (max-pressure, the network's own programs
 ``fixed``, ``actuated``, longest-queue-first ``lqf``, ``delay_based``) and the trained models
 (validation-selected on the preset's validation seeds) run on the same evaluation seeds (common
-random numbers). Written under ``--out``:
+random numbers). Before that, every baseline is tuned (:mod:`marl_tsc.tuning`, grid
+:data:`marl_tsc.tuning.CITY_GRIDS`) on the validation seeds the learner's models are selected on
+(200000+), by the same metric, and runs with the options it selected (``--no-tune``: defaults).
+Written under ``--out``:
 
 - ``summary.csv``: one row per scenario and controller (and training seed, for the learner):
   ``delay_best_episode`` (RESCO's number: the lowest delay of any training episode; learner
@@ -17,8 +20,10 @@ random numbers). Written under ``--out``:
   and the stopped-time family beside it (``waiting_time_eval``, ``avg_queue_eval``);
 - ``report.md``: per scenario the table with RESCO's published numbers beside ours, paired
   differences against max-pressure with 95% CIs, gridlocked runs, and the training curves;
-- per scenario ``{name}/models/s{seed}/`` (checkpoints, training logs) and ``{name}/eval/``
-  (the evaluation files of :mod:`marl_tsc.evaluate`).
+- per scenario ``{name}/models/s{seed}/`` (checkpoints, training logs), ``{name}/eval/``
+  (the evaluation files of :mod:`marl_tsc.evaluate`) and ``{name}/tuning/`` (the validation
+  runs of every baseline configuration, ``search.csv`` with their means, ``tuned.json`` with
+  the options selected).
 
 Everything resumes: a finished model trains no further, evaluated runs are not rerun.
 """
@@ -26,8 +31,11 @@ Everything resumes: a finished model trains no further, evaluated runs are not r
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import math
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -35,12 +43,13 @@ from typing import Any
 from marl_tsc.env import TrafficSignalEnv
 from marl_tsc.evaluation import Evaluation
 from marl_tsc.executor import ExecutorError, add_arguments, check_count
-from marl_tsc.files import output_folder, write_csv, write_text
+from marl_tsc.files import output_folder, write_csv, write_json, write_text
 from marl_tsc.metrics import GRIDLOCK_QUEUE
 from marl_tsc.pipeline import EvaluationPlan, ModelJob, Study, TrainedModel, run_study, training_config
 from marl_tsc.plots import learning_curves
 from marl_tsc.presets import Preset, load_preset
 from marl_tsc.tables import markdown_table, mean_ci
+from marl_tsc.tuning import CITY_GRIDS, tune, without_upstream
 
 PROTOCOLS = {"resco": "resco"}
 """Protocol name -> the preset that fixes its env, learner and training budget."""
@@ -65,6 +74,7 @@ SUMMARY_COLUMNS = (
     "throughput_eval",
     "gridlocked_runs",
     "runs",
+    "options",
 )
 
 RESCO_PUBLISHED: dict[str, dict[str, float]] = {
@@ -74,6 +84,7 @@ RESCO_PUBLISHED: dict[str, dict[str, float]] = {
         "MPLight": 28.7,
         "FMA2C": 30.8,
         "MAXPRESSURE": 27.6,
+        "MAXWAVE": 25.8,
         "FIXED": 54.6,
     },
     "cologne3": {
@@ -82,7 +93,26 @@ RESCO_PUBLISHED: dict[str, dict[str, float]] = {
         "MPLight": 83.6,
         "FMA2C": 26.9,
         "MAXPRESSURE": 23.5,
+        "MAXWAVE": 19.4,
         "FIXED": 37.6,
+    },
+    "cologne8": {
+        "IDQN": 22.1,
+        "IPPO": 21.6,
+        "MPLight": 60.4,
+        "FMA2C": 33.9,
+        "MAXPRESSURE": 28.1,
+        "MAXWAVE": 20.9,
+        "FIXED": 58.0,
+    },
+    "ingolstadt1": {
+        "IDQN": 21.5,
+        "IPPO": 20.9,
+        "MPLightFULL": 28.3,
+        "FMA2C": 27.0,
+        "MAXPRESSURE": 22.6,
+        "MAXWAVE": 25.6,
+        "FIXED": 38.1,
     },
     "ingolstadt7": {
         "IDQN": 31.2,
@@ -90,13 +120,26 @@ RESCO_PUBLISHED: dict[str, dict[str, float]] = {
         "MPLight": 48.2,
         "FMA2C": 51.4,
         "MAXPRESSURE": 39.3,
+        "MAXWAVE": 65.6,
         "FIXED": 87.0,
+    },
+    "ingolstadt21": {
+        "IDQN": 59.6,
+        "IPPO": 93.1,
+        "MPLight": 78.2,
+        "FMA2C": 90.3,
+        "MAXPRESSURE": 97.9,
+        "MAXWAVE": 65.4,
+        "FIXED": 118.4,
     },
 }
 """RESCO's delays (s/veh), from its repository (Pi-Star-Lab/RESCO at fc65e91,
 ``resco_benchmark/utils/avg_timeLoss.py``): for each algorithm the lowest over training
 episodes of the per-episode delay averaged over trials, RESCO's way of reporting; for FIXED and
-MAXPRESSURE (no training) the lowest of their episodes."""
+MAXPRESSURE (no training) the lowest of their episodes. MAXWAVE is a baseline of RESCO's that
+marl_tsc does not run; ingolstadt1 has MPLightFULL only. cologne8, ingolstadt1 and ingolstadt21
+are read from the same repository's ``resco_benchmark/environments/`` (sumo-rl's copies differ:
+two ingolstadt21 phases commented out, vehicle colours)."""
 
 
 def _scenario_name(env: TrafficSignalEnv) -> str:
@@ -144,9 +187,15 @@ def plan_benchmark(
 
 
 def summary_rows(
-    name: str, evaluation: Evaluation, trained: dict[str, TrainedModel], order: Sequence[str]
+    name: str,
+    evaluation: Evaluation,
+    trained: dict[str, TrainedModel],
+    order: Sequence[str],
+    options: dict[str, dict] | None = None,
 ) -> list[dict]:
-    """``summary.csv``'s rows of one scenario (module docstring), controllers in ``order``."""
+    """``summary.csv``'s rows of one scenario (module docstring), controllers in ``order``;
+    ``options``: the baselines' options (their defaults where absent)."""
+    options = options or {}
     stats = {(s["controller"], s["metric"]): s for s in evaluation.summary}
     evaluated = {s["controller"] for s in evaluation.summary}
     rows = []
@@ -169,6 +218,7 @@ def summary_rows(
                 "throughput_eval": stats[(controller, "throughput")]["mean"],
                 "gridlocked_runs": sum(float(r["avg_queue"]) > GRIDLOCK_QUEUE for r in runs),
                 "runs": len(runs),
+                "options": "" if model else json.dumps(options.get(controller, {}), sort_keys=True),
             }
         )
     return rows
@@ -183,9 +233,23 @@ def _fmt(value: Any, digits: int = 1) -> str:
 
 
 def report(
-    study: Study, names: dict[str, str], rows: list[dict], preset: Preset, out: Path, protocol: str = "resco"
+    study: Study,
+    names: dict[str, str],
+    rows: list[dict],
+    preset: Preset,
+    out: Path,
+    protocol: str = "resco",
+    tuning_runs: int = 0,
 ) -> str:
-    """The benchmark's Markdown report (module docstring); writes the training curves."""
+    """The benchmark's Markdown report (module docstring); writes the training curves.
+    ``tuning_runs``: validation runs per baseline configuration (0: baselines untuned)."""
+    tuning = (
+        f"Baselines tuned on {tuning_runs} validation runs (seeds 200000+) per configuration of "
+        f"`marl_tsc.tuning.CITY_GRIDS`, selected on mean {preset.validation_metric} (the learner's "
+        "selection rule); each row shows the options selected."
+        if tuning_runs
+        else "Baselines with their default options (not tuned: `--no-tune`)."
+    )
     lines = [
         f"# Benchmark: protocol `{protocol}`, learner preset `{preset.name}`",
         "",
@@ -195,15 +259,21 @@ def report(
         f"Paired: controller minus {REFERENCE} on the same seeds, mean [95% CI]. A run gridlocks "
         f"when its mean queue exceeds {GRIDLOCK_QUEUE:g} veh/lane.",
         "",
-        f"Wall time: training {study.wall_s['training']:.0f} s, "
-        f"evaluation {study.wall_s['evaluation']:.0f} s.",
+        tuning,
+        "",
+        f"Wall time: tuning {study.wall_s.get('tuning', 0.0):.0f} s, training "
+        f"{study.wall_s['training']:.0f} s, evaluation {study.wall_s['evaluation']:.0f} s.",
     ]
     for evaluation, (net, name) in zip(study.evaluations, names.items(), strict=True):
         paired = {p["controller"]: p for p in evaluation.paired if p["metric"] == "delay"}
         table = []
         for row in (r for r in rows if r["scenario"] == name):
             label = row["controller"] + (
-                f" (seed {row['training_seed']})" if row["training_seed"] != "" else ""
+                f" (seed {row['training_seed']})"
+                if row["training_seed"] != ""
+                else f" `{row['options']}`"
+                if row["options"] not in ("", "{}")
+                else ""
             )
             key = f"{LEARNER}_s{row['training_seed']}" if row["training_seed"] != "" else row["controller"]
             delay = {"mean": row["delay_eval"], "ci95_low": row["delay_eval_ci95_low"]}
@@ -280,6 +350,8 @@ def benchmark(
     baselines: Sequence[str] = BASELINES,
     episodes: int | None = None,
     runs: int = 20,
+    tune_baselines: bool = True,
+    tuning_runs: int | None = None,
     workers: int | None = None,
     backend: str = "local",
     address: str | None = None,
@@ -290,7 +362,9 @@ def benchmark(
 
     ``preset``: another learner under the protocol (a preset whose ``[env]`` keeps the
     protocol's delta, yellow, timing and teleports: an ablation); ``baselines``: the baselines
-    to run (default all of :data:`BASELINES`)."""
+    to run (default all of :data:`BASELINES`); ``tune_baselines``: tune them first on
+    ``tuning_runs`` validation runs per configuration (default: the preset's
+    ``validation_runs``, as many as each of the learner's checkpoints gets)."""
     if protocol not in PROTOCOLS:
         raise ValueError(f"--protocol: unknown protocol {protocol!r}; expected one of {sorted(PROTOCOLS)}")
     if not nets:
@@ -298,6 +372,8 @@ def benchmark(
     if not seeds or len(set(seeds)) != len(seeds) or any(not isinstance(s, int) or s < 0 for s in seeds):
         raise ValueError(f"--seeds: distinct training seeds >= 0 expected, got {list(seeds)}")
     check_count("--runs", runs, 1)
+    if tuning_runs is not None:
+        check_count("--tuning-runs", tuning_runs, 1)
     if episodes is not None:
         check_count("--episodes", episodes, 1)
     unknown = sorted(set(baselines) - set(BASELINES))
@@ -315,6 +391,31 @@ def benchmark(
         )
     out = output_folder(out)
     jobs, plans, names = plan_benchmark(learner, nets, seeds, out, runs, episodes, progress, tuple(baselines))
+    started = time.perf_counter()
+    runs_each = (tuning_runs or max(learner.validation_runs, 1)) if tune_baselines else 0
+    if tune_baselines:
+        grids = {b: CITY_GRIDS[b] for b in baselines}
+        if float(learner.env.get("upstream", 0.0)) <= 0:
+            grids = without_upstream(grids)
+        for i, (plan, name) in enumerate(zip(plans, names.values(), strict=True)):
+            folder = out / name / "tuning"
+            tuning = tune(
+                plan.net,
+                None,
+                grids,
+                runs_each,
+                folder,
+                metric=learner.validation_metric,
+                env_options=learner.env,
+                workers=workers,
+                backend=backend,
+                address=address,
+                progress=progress,
+            )
+            write_csv(folder / "search.csv", tuning.rows)
+            write_json(folder / "tuned.json", tuning.selected)
+            plans[i] = dataclasses.replace(plan, options=tuning.selected)
+    tuning_wall = time.perf_counter() - started
     study = run_study(
         jobs,
         plans,
@@ -327,10 +428,11 @@ def benchmark(
     rows = [
         row
         for plan, evaluation, name in zip(plans, study.evaluations, names.values(), strict=True)
-        for row in summary_rows(name, evaluation, study.trained, plan.controllers)
+        for row in summary_rows(name, evaluation, study.trained, plan.controllers, plan.options)
     ]
+    study.wall_s["tuning"] = tuning_wall
     summary = write_csv(out / "summary.csv", rows, SUMMARY_COLUMNS)
-    report_file = write_text(out / "report.md", report(study, names, rows, learner, out, protocol))
+    report_file = write_text(out / "report.md", report(study, names, rows, learner, out, protocol, runs_each))
     return {"rows": rows, "summary": summary, "report": report_file, "wall_s": study.wall_s}
 
 
@@ -363,6 +465,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=list(BASELINES),
         help=f"baselines to run (default {' '.join(BASELINES)})",
     )
+    parser.add_argument(
+        "--no-tune", action="store_true", help="run the baselines with their defaults (no tuning)"
+    )
+    parser.add_argument(
+        "--tuning-runs",
+        type=int,
+        default=None,
+        help="validation runs per baseline configuration (default: the preset's validation_runs)",
+    )
     add_arguments(parser)
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
@@ -376,6 +487,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             baselines=args.baselines,
             episodes=args.episodes,
             runs=args.runs,
+            tune_baselines=not args.no_tune,
+            tuning_runs=args.tuning_runs,
             workers=args.workers,
             backend=args.backend,
             address=args.address,

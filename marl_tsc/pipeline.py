@@ -114,7 +114,8 @@ class EvaluationPlan:
     """One evaluation of a study: ``controllers`` (in table order) evaluated on ``net`` /
     ``demands`` for ``runs`` runs into ``out``, paired against ``reference``. A controller is a
     baseline name, or a trained model: ``models`` maps such a controller name to the label of
-    its :class:`ModelJob` (default: the name is the label)."""
+    its :class:`ModelJob` (default: the name is the label); ``options`` maps a baseline's name to
+    its options (e.g. those :func:`marl_tsc.tuning.tune` selected; default: its defaults)."""
 
     net: str
     demands: tuple[str, ...] | None
@@ -124,6 +125,7 @@ class EvaluationPlan:
     reference: str | None = None
     seed: int = EVALUATION_SEED
     models: dict[str, str] = field(default_factory=dict, hash=False)
+    options: dict[str, dict[str, Any]] = field(default_factory=dict, hash=False)
 
 
 @dataclass
@@ -211,8 +213,10 @@ def run_study(
         controllers = [c for c in plan.controllers if c not in model_of or model_of[c] in trained]
         options = {
             c: {"controller": LEARNED, "checkpoint": str(trained[model_of[c]].model)}
-            for c in controllers
             if c in model_of
+            else {"controller": c, **plan.options[c]}
+            for c in controllers
+            if c in model_of or plan.options.get(c)
         }
         evaluation = evaluate(
             plan.net,

@@ -92,14 +92,30 @@ def upstream_lanes(network: Network, agent: str, metres: float) -> tuple[str, ..
     ``metres``; in the order found (approach by approach, nearest first, lanes from the
     rightmost). A short incoming edge (real networks have some under 1 m) then still shows the
     queue standing behind it."""
+    return tuple(lane for _, lane in _walk_upstream(network, agent, metres))
+
+
+def upstream_feeds(network: Network, agent: str, metres: float) -> dict[str, tuple[str, ...]]:
+    """The lanes of :func:`upstream_lanes`, grouped by the incoming edge of ``agent`` they feed
+    (incoming edge id -> lanes, in the order found); a lane reached from two approaches belongs
+    to the first. Edges with no upstream lane within ``metres`` are left out."""
+    feeds: dict[str, list[str]] = {}
+    for edge, lane in _walk_upstream(network, agent, metres):
+        feeds.setdefault(edge, []).append(lane)
+    return {edge: tuple(lanes) for edge, lanes in feeds.items()}
+
+
+def _walk_upstream(network: Network, agent: str, metres: float) -> list[tuple[str, str]]:
+    """(incoming edge the walk started from, lane found) in the order of :func:`upstream_lanes`."""
     signalised = {network.edges[link.from_edge][1] for j in network.junctions.values() for link in j.links}
     lanes_of = network.lanes_of_edge
     own = network.junctions[agent].incoming_lanes
-    found: list[str] = []
+    found: list[tuple[str, str]] = []
     seen = {network.lanes[lane].edge for lane in own}
-    frontier = [(edge, 0.0) for edge in dict.fromkeys(network.lanes[lane].edge for lane in own)]
+    roots = dict.fromkeys(network.lanes[lane].edge for lane in own)
+    frontier = [(edge, edge, 0.0) for edge in roots]
     while frontier:
-        edge, walked = frontier.pop(0)
+        root, edge, walked = frontier.pop(0)
         if network.edges[edge][0] in signalised:
             continue  # the edge starts at a signal: what feeds it is that signal's
         start, end = network.edges[edge]
@@ -109,9 +125,9 @@ def upstream_lanes(network: Network, agent: str, metres: float) -> tuple[str, ..
                 continue
             seen.add(before)
             lanes = lanes_of.get(before, ())
-            found += [lane.id for lane in lanes]
-            frontier.append((before, walked + max((lane.length for lane in lanes), default=0.0)))
-    return tuple(found)
+            found += [(root, lane.id) for lane in lanes]
+            frontier.append((root, before, walked + max((lane.length for lane in lanes), default=0.0)))
+    return found
 
 
 @dataclass(frozen=True, eq=False)

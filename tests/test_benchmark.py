@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 
 import pytest
@@ -10,6 +11,7 @@ import pytest
 from marl_tsc.benchmark import BASELINES, SUMMARY_COLUMNS, main, plan_benchmark
 from marl_tsc.files import package_data, read_toml
 from marl_tsc.presets import load_preset
+from marl_tsc.tuning import CITY_GRIDS, configurations
 from tests.conftest import SINGLE
 
 
@@ -68,6 +70,42 @@ def test_summary_has_every_controller_and_training_seed(benchmark_run):
     assert len({r["delay_eval"] for r in rows}) > 3, "controllers differ"
 
 
+def test_baselines_are_tuned_on_validation_seeds_and_run_with_what_was_selected(benchmark_run):
+    folder = benchmark_run / "tiny" / "tuning"
+    tuned = json.loads((folder / "tuned.json").read_text())
+    assert sorted(tuned) == sorted(BASELINES)
+    search = _csv(folder / "search.csv")
+    assert sorted(r["label"] for r in search) == sorted(configurations(CITY_GRIDS)), "every configuration"
+    for baseline in BASELINES:
+        mine = [r for r in search if r["baseline"] == baseline]
+        best = min(mine, key=lambda r: float(r["delay"]))  # the learner's metric under resco
+        assert tuned[baseline] == json.loads(best["options"])
+    seeds = {int(r["seed"]) for r in _csv(folder / "episodes.csv")}
+    assert seeds == {200000, 200001, 200002}, "the preset's 3 validation runs, never evaluation seeds"
+    summary = {r["controller"]: r for r in _csv(benchmark_run / "summary.csv")}
+    evaluated = json.loads((benchmark_run / "tiny" / "eval" / "config.json").read_text())
+    for baseline in BASELINES:
+        assert json.loads(summary[baseline]["options"]) == tuned[baseline]
+        if tuned[baseline]:
+            assert evaluated["controller_options"][baseline] == {"controller": baseline, **tuned[baseline]}
+    assert {int(r["seed"]) for r in _csv(benchmark_run / "tiny" / "eval" / "episodes.csv")} == {
+        100000,
+        100001,
+    }
+    assert summary["dqn"]["options"] == ""
+    assert "Baselines tuned on 3 validation runs" in (benchmark_run / "report.md").read_text()
+
+
+def test_no_tune_runs_the_defaults(tiny_sumocfg, tmp_path):
+    argv = ["--net", str(tiny_sumocfg), "--seeds", "0", "--episodes", "1", "--runs", "1"]
+    argv += ["--baselines", "max_pressure", "--no-tune", "--out", str(tmp_path), "--no-progress"]
+    assert main(argv) == 0
+    assert not (tmp_path / "tiny" / "tuning").exists()
+    options = json.loads((tmp_path / "tiny" / "eval" / "config.json").read_text())["controller_options"]
+    assert "max_pressure" not in options, "its defaults"
+    assert "not tuned: `--no-tune`" in (tmp_path / "report.md").read_text()
+
+
 def test_report_and_curves(benchmark_run):
     report = (benchmark_run / "report.md").read_text()
     assert "## tiny" in report and "paired vs max_pressure" in report
@@ -110,6 +148,7 @@ def test_a_second_call_resumes_without_rework(benchmark_run, tiny_sumocfg, capsy
         (["--protocol", "sumo-rl"], "--protocol: unknown protocol 'sumo-rl'"),
         (["--seeds", "0", "0"], "--seeds: distinct training seeds"),
         (["--runs", "0"], "--runs must be an int >= 1"),
+        (["--tuning-runs", "0"], "--tuning-runs must be an int >= 1"),
         (["--net", "missing.sumocfg"], "missing.sumocfg"),
         (["--baselines", "fixed"], "--baselines: the paired comparisons need max_pressure"),
         (["--baselines", "max_pressure", "sotl"], "--baselines: unknown ['sotl']"),

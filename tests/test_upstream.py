@@ -9,7 +9,8 @@ import pytest
 
 import marl_tsc
 from generators.netconvert import run_netconvert
-from marl_tsc.state import upstream_lanes
+from marl_tsc.controllers import ControllerError, make_controller
+from marl_tsc.state import upstream_feeds, upstream_lanes
 from marl_tsc.topology import read_network
 
 
@@ -66,6 +67,7 @@ def test_the_walk_goes_back_through_unsignalised_junctions_within_range(split_ap
     network = read_network(net)
     assert upstream_lanes(network, "C", 50.0) == ("NM_0", "NM_1")
     assert upstream_lanes(network, "C", 200.0) == ("NM_0", "NM_1", "FN_0", "FN_1")
+    assert upstream_feeds(network, "C", 200.0) == {"MC": ("NM_0", "NM_1", "FN_0", "FN_1")}
     grid = marl_tsc.parallel_env(net="grid2x2", demand="P1")
     assert all(upstream_lanes(grid.network, a, 500.0) == () for a in grid.possible_agents), (
         "a signalised junction's approaches are its own; generated entries start at the boundary"
@@ -96,3 +98,29 @@ def test_the_agent_sees_the_upstream_queue_and_the_metrics_do_not_change(split_a
     with pytest.raises(ValueError, match="option 'upstream' must be a distance >= 0 m"):
         marl_tsc.parallel_env(**kwargs, upstream=-1)
     assert np.all(np.isfinite(obs["C"]))
+
+
+@pytest.mark.parametrize("name", ["max_pressure", "lqf"])
+def test_baselines_count_the_lanes_feeding_the_approaches_they_serve(split_approach, name):
+    net, routes = split_approach
+    kwargs = {"net": net, "route_files": [routes], "horizon": 120}
+    feeding = ("NM_0", "NM_1", "FN_0", "FN_1")
+    env = marl_tsc.parallel_env(**kwargs, upstream=200.0)
+    plain, counting = make_controller(name), make_controller(name, upstream=True)
+    counting.check(env)
+    env.reset(seed=1)
+    for controller in (plain, counting):
+        controller.reset(env, 1)
+    column = [env.layout.lanes.index(lane) for lane in feeding]
+    junction = env.network.junctions["C"]
+    for p, phase in enumerate(env.phases["C"]):
+        serves_north = any(junction.link_at[i].from_edge == "MC" for i in phase.green)
+        assert counting._weights["C"][p, column].tolist() == [float(serves_north)] * 4, phase
+        assert plain._weights["C"][p, column].tolist() == [0.0] * 4
+        others = np.delete(np.arange(len(env.layout.lanes)), column)
+        assert counting._weights["C"][p, others].tolist() == plain._weights["C"][p, others].tolist()
+    assert any(any(junction.link_at[i].from_edge == "MC" for i in phase.green) for phase in env.phases["C"])
+    with pytest.raises(ControllerError, match="set the env option 'upstream'"):
+        counting.check(marl_tsc.parallel_env(**kwargs))
+    with pytest.raises(ControllerError, match="upstream must be true or false"):
+        make_controller(name, upstream="yes")

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from marl_tsc.controllers.base import Controller, ControllerError
+from marl_tsc.state import upstream_feeds
 
 
 def _choose(scores: np.ndarray, current: int) -> int:
@@ -20,7 +21,24 @@ def _choose(scores: np.ndarray, current: int) -> int:
 
 class _PhaseScorer(Controller):
     """Shared set-up: per agent, a (n_phases, n_watched_lanes) weight matrix W so that the score
-    of every phase is ``W @ lane_values``."""
+    of every phase is ``W @ lane_values``.
+
+    ``upstream``: also count, once per phase, the vehicles on the lanes that feed each incoming
+    edge the phase serves (a green link leaves from it) through unsignalised junctions: the
+    lanes the env watches under its option ``upstream`` (metres), as RESCO's hand-picked lane
+    sets do. It needs an env with ``upstream`` > 0."""
+
+    def __init__(self, upstream: bool = False) -> None:
+        if not isinstance(upstream, bool):
+            raise ControllerError(f"{self.name}: upstream must be true or false, got {upstream!r}")
+        self.upstream = upstream
+
+    def check(self, env: Any) -> None:
+        if self.upstream and env.options.upstream <= 0:
+            raise ControllerError(
+                f"{self.name}: upstream=true counts the lanes the env watches upstream; "
+                "set the env option 'upstream' (metres) > 0"
+            )
 
     def reset(self, env: Any, seed: int) -> None:
         super().reset(env, seed)
@@ -28,9 +46,13 @@ class _PhaseScorer(Controller):
         self._weights = {}
         for agent in env.possible_agents:
             junction = env.network.junctions[agent]
+            feeds = upstream_feeds(env.network, agent, env.options.upstream) if self.upstream else {}
             weights = np.zeros((len(env.phases[agent]), len(env.layout.lanes)))
             for p, phase in enumerate(env.phases[agent]):
                 self._fill(weights[p], phase.green, junction, position)
+                for edge in {junction.link_at[index].from_edge for index in phase.green}:
+                    for lane in feeds.get(edge, ()):
+                        weights[p, position[lane]] += 1.0
             self._weights[agent] = weights
 
     def _fill(self, row: np.ndarray, green: frozenset[int], junction: Any, position: dict) -> None:
@@ -58,13 +80,15 @@ class MaxPressure(_PhaseScorer):
       outgoing lanes.
 
     Vehicle counts on 150 m lanes stand in for queue lengths. Decisions every delta seconds
-    with the same yellow as the learning agent.
+    with the same yellow as the learning agent. ``upstream``: see :class:`_PhaseScorer` (the
+    feeding lanes add to the incoming side).
     """
 
     name = "max_pressure"
     WEIGHTINGS = ("link", "movement", "lane")
 
-    def __init__(self, weighting: str = "link") -> None:
+    def __init__(self, weighting: str = "link", upstream: bool = False) -> None:
+        super().__init__(upstream)
         if weighting not in self.WEIGHTINGS:
             raise ControllerError(
                 f"max_pressure: unknown weighting {weighting!r}; expected one of {list(self.WEIGHTINGS)}"
@@ -96,7 +120,8 @@ class MaxPressure(_PhaseScorer):
 
 class LongestQueueFirst(_PhaseScorer):
     """Longest-queue-first (greedy): pick the phase whose green serves the most halting vehicles
-    (each incoming lane counted once per phase). Same delta and yellow as the learning agent."""
+    (each incoming lane counted once per phase). Same delta and yellow as the learning agent.
+    ``upstream``: see :class:`_PhaseScorer` (halting vehicles on the feeding lanes count too)."""
 
     name = "lqf"
 
