@@ -157,22 +157,31 @@ def train_models(
         return trained, failures
     executor = make_executor(backend, min(workers or len(jobs), len(jobs)), address)
     started = time.perf_counter()
+    finished_before = 0
     for done, outcome in enumerate(executor.run(train_task, list(jobs)), start=1):
         if outcome.error is None:
             trained[outcome.result.label] = outcome.result
+            finished_before += outcome.result.trained_now == 0
         else:
             failures.append({"task": f"training {outcome.task.label}", "error": outcome.error})
             print(f"training {outcome.task.label} failed: {outcome.error}", file=sys.stderr)
         if progress and done < len(jobs):
-            tqdm.write(_training_eta(done, len(jobs), time.perf_counter() - started), file=sys.stderr)
+            line = _training_eta(done, len(jobs), time.perf_counter() - started, finished_before)
+            tqdm.write(line, file=sys.stderr)
     return trained, failures
 
 
-def _training_eta(done: int, total: int, elapsed: float) -> str:
+def _training_eta(done: int, total: int, elapsed: float, finished_before: int = 0) -> str:
     """The progress line after ``done`` of ``total`` trainings: the remaining ones at the mean
-    pace so far (models of one study train the same episodes)."""
-    left = elapsed / done * (total - done)
-    return f"trained {done}/{total} models in {elapsed / 60:.1f} min; training ETA {left / 60:.1f} min"
+    pace so far (models of one study train the same episodes); ``finished_before`` of the
+    ``done`` were already trained (a resumed study) and say nothing about the pace."""
+    line = f"trained {done}/{total} models in {elapsed / 60:.1f} min"
+    if finished_before:
+        line += f" ({finished_before} were already trained)"
+    if done == finished_before:
+        return line
+    left = elapsed / (done - finished_before) * (total - done)
+    return f"{line}; training ETA {left / 60:.1f} min"
 
 
 def run_study(

@@ -125,3 +125,8 @@ def test_training_eta_extrapolates_the_pace_so_far():
 
     # 3 of 15 models in 6 minutes: 12 more at 2 minutes each
     assert _training_eta(3, 15, 360.0) == "trained 3/15 models in 6.0 min; training ETA 24.0 min"
+    assert _training_eta(9, 15, 6.0, 9) == "trained 9/15 models in 0.1 min (9 were already trained)"
+    assert (
+        _training_eta(10, 15, 366.0, 9)
+        == "trained 10/15 models in 6.1 min (9 were already trained); training ETA 30.5 min"
+    ), "a resumed study's finished models say nothing about the pace"
