@@ -48,6 +48,7 @@ from marl_tsc.metrics import GRIDLOCK_QUEUE
 from marl_tsc.pipeline import EvaluationPlan, ModelJob, Study, TrainedModel, run_study, training_config
 from marl_tsc.plots import learning_curves
 from marl_tsc.presets import Preset, load_preset
+from marl_tsc.stats import paired as paired_differences
 from marl_tsc.tables import markdown_table, mean_ci
 from marl_tsc.tuning import CITY_GRIDS, tune, without_upstream
 
@@ -266,6 +267,9 @@ def report(
     ]
     for evaluation, (net, name) in zip(study.evaluations, names.items(), strict=True):
         paired = {p["controller"]: p for p in evaluation.paired if p["metric"] == "delay"}
+        baselines = [r for r in rows if r["scenario"] == name and r["training_seed"] == ""]
+        best = min(baselines, key=lambda r: r["delay_eval"])["controller"]
+        vs_best = {p["controller"]: p for p in paired_differences(evaluation.rows, ["delay"], best)}
         table = []
         for row in (r for r in rows if r["scenario"] == name):
             label = row["controller"] + (
@@ -283,6 +287,7 @@ def report(
                     label,
                     mean_ci(delay, 1),
                     mean_ci(paired.get(key) and _as_summary(paired[key]), 1),
+                    mean_ci(_as_summary(vs_best[key]), 1) if row["training_seed"] != "" else "-",
                     _fmt(row["delay_best_episode"]),
                     _fmt(row["waiting_time_eval"]),
                     f"{row['gridlocked_runs']}/{row['runs']}",
@@ -299,6 +304,7 @@ def report(
                     "controller",
                     "delay_eval",
                     f"paired vs {REFERENCE}",
+                    f"paired vs best baseline ({best})",
                     "best episode",
                     "waiting_time",
                     "gridlock",
@@ -307,7 +313,13 @@ def report(
             ),
         ]
         learned = [r for r in rows if r["scenario"] == name and r["training_seed"] != ""]
+        below = [r for r in learned if vs_best[f"{LEARNER}_s{r['training_seed']}"]["ci95_high"] < 0]
         if learned:
+            lines += [
+                "",
+                f"{LEARNER} below the best baseline ({best}, lowest delay_eval) with a paired 95% CI "
+                f"that excludes 0 on {len(below)} of {len(learned)} training seeds.",
+            ]
             evals = [r["delay_eval"] for r in learned]
             bests = [r["delay_best_episode"] for r in learned]
             lines += [

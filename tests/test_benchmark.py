@@ -110,7 +110,8 @@ def test_report_and_curves(benchmark_run):
     report = (benchmark_run / "report.md").read_text()
     assert "## tiny" in report and "paired vs max_pressure" in report
     assert "protocol `resco`, learner preset `resco`" in report
-    assert "dqn over 2 training seeds" in report
+    assert "dqn over 2 training seeds" in report and "paired vs best baseline (" in report
+    assert "dqn below the best baseline (" in report
     assert (benchmark_run / "tiny" / "training.png").stat().st_size > 0
 
 

@@ -156,3 +156,23 @@ def test_baseline_tuning_and_the_tuned_comparison_run_tiny(tmp_path):
         str(tmp_path / "tune" / "tuned.json"), "--runs", "1", "--out", str(tmp_path / "cmp"),
     )  # fmt: skip
     assert "| P1 | max_pressure_tuned | waiting_time | " in stdout
+
+
+def test_junction_blocker_runs_tiny(tmp_path):
+    config = tmp_path / "tiny.sumocfg"
+    single = ROOT / "networks" / "single"
+    config.write_text(
+        "<configuration><input>"
+        f'<net-file value="{single / "single.net.xml"}"/><route-files value="{single / "P1.rou.xml"}"/>'
+        '</input><time><begin value="0"/><end value="60"/></time></configuration>'
+    )
+    bench = tmp_path / "bench"
+    _run(
+        "-m", "marl_tsc.benchmark", "--net", str(config), "--seeds", "0", "--episodes", "1", "--runs", "1",
+        "--baselines", "max_pressure", "--tuning-runs", "1", "--out", str(bench), "--no-progress",
+    )  # fmt: skip
+    stdout = _run(
+        "experiments/junction_blocker.py", "--net", str(config), "--benchmark", str(bench / "tiny"),
+        "--seconds", "10", "60", "--runs", "1", "--workers", "1", "--out", str(tmp_path / "jb"),
+    )  # fmt: skip
+    assert "| 10 | dqn_s0 |" in stdout and "| 60 | max_pressure |" in stdout and "| 60 | lqf |" in stdout
