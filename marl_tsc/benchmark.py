@@ -337,6 +337,16 @@ def report(
                 + ", ".join(f"{k} {v:.1f}" for k, v in published.items())
                 + ".",
             ]
+            programs = [float(r["delay"]) for r in evaluation.rows if r["controller"] == "fixed"]
+            if programs and "FIXED" in published:
+                lines += [
+                    "",
+                    f"Calibration: the network's own programs (`fixed`, the same controller as RESCO's "
+                    f"FIXED) at their lowest of {len(programs)} evaluation runs here: "
+                    f"{min(programs):.1f} s/veh (RESCO's way of reporting), against RESCO's "
+                    f"{published['FIXED']:.1f}; the gap is the simulator's (SUMO version, seeds, "
+                    "options), not the controller's.",
+                ]
         logs = [study.trained[f"{name}/{LEARNER}_s{s}"].log for s in _seeds(rows, name)]
         if logs:
             figure = learning_curves({LEARNER: logs}, ["delay", "avg_queue"], out / name / "training.png")

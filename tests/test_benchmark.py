@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from marl_tsc.benchmark import BASELINES, SUMMARY_COLUMNS, main, plan_benchmark
+from marl_tsc.benchmark import BASELINES, RESCO_PUBLISHED, SUMMARY_COLUMNS, main, plan_benchmark
 from marl_tsc.files import package_data, read_toml
 from marl_tsc.presets import load_preset
 from marl_tsc.tuning import CITY_GRIDS, configurations
@@ -164,3 +164,19 @@ def test_bad_arguments_are_named(argv, message, tiny_sumocfg, tmp_path, capsys):
     assert main([*flat, "--no-progress"]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "out" / "summary.csv").exists()
+
+
+def test_the_report_sets_published_numbers_and_the_programs_calibration_beside_ours(
+    benchmark_run, tiny_sumocfg, monkeypatch
+):
+    monkeypatch.setitem(RESCO_PUBLISHED, "tiny", {"IDQN": 1.0, "FIXED": 2.0})
+    argv = ["--net", str(tiny_sumocfg), "--seeds", "0", "1", "--episodes", "2", "--runs", "2"]
+    assert main([*argv, "--out", str(benchmark_run), "--workers", "1", "--no-progress"]) == 0
+    report = (benchmark_run / "report.md").read_text()
+    assert (
+        "RESCO's published delays (its repository, lowest training episode): IDQN 1.0, FIXED 2.0." in report
+    )
+    episodes = _csv(benchmark_run / "tiny" / "eval" / "episodes.csv")
+    lowest = min(float(e["delay"]) for e in episodes if e["controller"] == "fixed")
+    assert f"at their lowest of 2 evaluation runs here: {lowest:.1f} s/veh" in report
+    assert "against RESCO's 2.0" in report
