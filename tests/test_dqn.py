@@ -9,7 +9,7 @@ import pytest
 import torch
 from torch import nn
 
-from marl_tsc.controllers import DQNController, make_controller
+from marl_tsc.controllers import ControllerError, DQNController, make_controller
 from marl_tsc.dqn import DQNConfig, QNetwork, ReplayBuffer, epsilon, huber, select_actions, td_target
 from marl_tsc.episode import run_episode
 from marl_tsc.evaluation import validate
@@ -167,6 +167,38 @@ def test_dqn_controller_runs_under_the_evaluation_loop(tmp_path, make_env):
     env = make_env(horizon=200)
     metrics = run_episode(env, controller, seed=4)
     assert metrics["seconds"] == 200
+
+
+class PreferPhaseZero(nn.Module):
+    def forward(self, obs):
+        q = torch.zeros((obs.shape[0], 8))
+        q[:, 0] = 10.0
+        q[:, 3] = 5.0  # the second choice
+        return q
+
+
+@pytest.mark.parametrize("max_green", [None, 30.0])
+def test_max_green_ends_a_green_the_model_would_hold(tmp_path, make_env, max_green):
+    train(_config(tmp_path, 1))
+    controller = DQNController(tmp_path / "ckpt.pt", max_green=max_green)
+    controller.q = PreferPhaseZero()
+    env = make_env(net="single", demand="P1", horizon=300, delta=5, timing="fixed_step")
+    observations, infos = env.reset(seed=1)
+    controller.reset(env, 1)
+    current, since, chosen = None, 0.0, []
+    while env.agents:
+        phase, now = infos["C"]["phase"], infos["C"]["time"]
+        current, since = (phase, since) if phase == current else (phase, now)
+        action = controller.act(observations, infos)["C"]
+        chosen.append(action)
+        if max_green is not None and now - since >= max_green:
+            assert action == (3 if phase == 0 else 0), "forced off, to the best other phase"
+        else:
+            assert action == 0, "the model's own choice"
+        observations, _, _, _, infos = env.step({"C": action})
+    assert (3 in chosen) == (max_green is not None), "alone, the model holds its favourite phase"
+    with pytest.raises(ControllerError, match="max_green must be a time > 0 s"):
+        DQNController(tmp_path / "ckpt.pt", max_green=0)
 
 
 def test_bad_checkpoint_is_named(tmp_path):

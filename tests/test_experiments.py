@@ -158,7 +158,7 @@ def test_baseline_tuning_and_the_tuned_comparison_run_tiny(tmp_path):
     assert "| P1 | max_pressure_tuned | waiting_time | " in stdout
 
 
-def test_junction_blocker_runs_tiny(tmp_path):
+def test_deadlock_remedies_run_tiny(tmp_path):
     config = tmp_path / "tiny.sumocfg"
     single = ROOT / "networks" / "single"
     config.write_text(
@@ -172,7 +172,13 @@ def test_junction_blocker_runs_tiny(tmp_path):
         "--baselines", "max_pressure", "--tuning-runs", "1", "--out", str(bench), "--no-progress",
     )  # fmt: skip
     stdout = _run(
-        "experiments/junction_blocker.py", "--net", str(config), "--benchmark", str(bench / "tiny"),
-        "--seconds", "10", "60", "--runs", "1", "--workers", "1", "--out", str(tmp_path / "jb"),
+        "experiments/deadlock_remedies.py", "--net", str(config), "--benchmark", str(bench / "tiny"),
+        "--seconds", "10", "60", "--max-green", "0", "30", "--runs", "1", "--workers", "1", "--out",
+        str(tmp_path / "jb"),
     )  # fmt: skip
-    assert "| 10 | dqn_s0 |" in stdout and "| 60 | max_pressure |" in stdout and "| 60 | lqf |" in stdout
+    assert (
+        "| 10 | dqn_s0 |" in stdout
+        and "| 60 | dqn_s0_max30 |" in stdout
+        and "| 60 | max_pressure |" in stdout
+        and "| 60 | lqf |" in stdout
+    )

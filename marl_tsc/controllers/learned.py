@@ -30,12 +30,20 @@ class DQNController(Controller):
         epsilon: exploration rate while evaluating (0: greedy, the default).
         force: run on a network other than the one the model was trained on (a generalisation
             study); without it, that is a :class:`ControllerError`.
+        max_green: seconds; an agent whose phase has been its current one this long (counted
+            from the first decision that saw it current) must change at this decision, to the
+            best other valid phase: a maximum green, as signal controllers in the field have.
+            None (the default): the model decides alone.
     """
 
     name = "dqn"
 
     def __init__(
-        self, checkpoint: str | Path | None = None, epsilon: float = 0.0, force: bool = False
+        self,
+        checkpoint: str | Path | None = None,
+        epsilon: float = 0.0,
+        force: bool = False,
+        max_green: float | None = None,
     ) -> None:
         if checkpoint is None:
             raise ControllerError(
@@ -56,6 +64,9 @@ class DQNController(Controller):
         self.trained_on = state.get("extra", {}).get("identity", {}).get("network")  # net file digest
         self.trained_net = trained_run(state).get("net")
         self.force = bool(force)
+        if max_green is not None and (isinstance(max_green, bool) or not max_green > 0):
+            raise ControllerError(f"dqn: max_green must be a time > 0 s or None, got {max_green!r}")
+        self.max_green = max_green
 
     @classmethod
     def from_network(cls, q: torch.nn.Module, obs_scale: float = 1.0, epsilon: float = 0.0) -> DQNController:
@@ -69,7 +80,7 @@ class DQNController(Controller):
         controller.n_actions = getattr(q, "n_actions", linears[-1].out_features)
         controller.q, controller.epsilon = q, epsilon
         controller.trained_options, controller.trained_on, controller.force = {}, None, False
-        controller.model_id = ""
+        controller.model_id, controller.max_green = "", None
         return controller
 
     def env_options(self, scenario: Scenario, network: Network, options: dict[str, Any]) -> dict[str, Any]:
@@ -107,12 +118,31 @@ class DQNController(Controller):
                 f"{self.n_actions} actions; this env has {obs_dim} and {n_actions}"
             )
 
+    def reset(self, env: Any, seed: int) -> None:
+        super().reset(env, seed)
+        self._green_since: dict[str, tuple[int, float]] = {}  # agent -> (phase, since when, s)
+
     def act(self, observations: dict[str, np.ndarray], infos: dict[str, dict]) -> dict[str, int]:
         agents = list(observations)
         obs = np.stack([observations[a] for a in agents]).astype(np.float32)
         mask = np.stack([infos[a]["action_mask"] for a in agents])
+        if self.max_green is not None:
+            mask = self._end_long_greens(agents, infos, mask)
         actions = select_actions(self.q, obs, mask, self.epsilon, self.rng, self.obs_scale)
         return {a: int(actions[i]) for i, a in enumerate(agents)}
+
+    def _end_long_greens(self, agents: list[str], infos: dict[str, dict], mask: np.ndarray) -> np.ndarray:
+        """``mask`` without each agent's current phase where that green has lasted
+        ``max_green`` s and another phase is valid."""
+        mask = mask.copy()
+        for i, agent in enumerate(agents):
+            phase, now = int(infos[agent]["phase"]), float(infos[agent]["time"])
+            shown, since = self._green_since.get(agent, (phase, now))
+            since = since if shown == phase else now
+            self._green_since[agent] = (phase, since)
+            if now - since >= self.max_green and mask[i].sum() > 1:
+                mask[i, phase] = 0
+        return mask
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """Q-values for a batch of observations (n, obs_dim) -> (n, n_actions)."""
