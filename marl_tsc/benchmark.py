@@ -19,7 +19,9 @@ Written under ``--out``:
   rows only), ``delay_eval`` (ours: mean over the evaluation runs) with its 95% CI and median,
   and the stopped-time family beside it (``waiting_time_eval``, ``avg_queue_eval``);
 - ``report.md``: per scenario the table with RESCO's published numbers beside ours, paired
-  differences against max-pressure with 95% CIs, gridlocked runs, and the training curves;
+  differences against max-pressure and against the best baseline with 95% CIs, gridlocked
+  runs, the network programs' lowest run beside RESCO's FIXED (a calibration of the simulator),
+  and the training curves;
 - per scenario ``{name}/models/s{seed}/`` (checkpoints, training logs), ``{name}/eval/``
   (the evaluation files of :mod:`marl_tsc.evaluate`) and ``{name}/tuning/`` (the validation
   runs of every baseline configuration, ``search.csv`` with their means, ``tuned.json`` with
@@ -341,11 +343,11 @@ def report(
             if programs and "FIXED" in published:
                 lines += [
                     "",
-                    f"Calibration: the network's own programs (`fixed`, the same controller as RESCO's "
-                    f"FIXED) at their lowest of {len(programs)} evaluation runs here: "
-                    f"{min(programs):.1f} s/veh (RESCO's way of reporting), against RESCO's "
-                    f"{published['FIXED']:.1f}; the gap is the simulator's (SUMO version, seeds, "
-                    "options), not the controller's.",
+                    f"Calibration: the network's own programs (`fixed`) at their lowest of "
+                    f"{len(programs)} evaluation runs here: {min(programs):.1f} s/veh (RESCO's way of "
+                    f"reporting), against RESCO's FIXED (its fixed-time baseline) "
+                    f"{published['FIXED']:.1f}; where both ran the network's programs, the difference "
+                    "is the simulator's (SUMO version, seeds, options).",
                 ]
         logs = [study.trained[f"{name}/{LEARNER}_s{s}"].log for s in _seeds(rows, name)]
         if logs:

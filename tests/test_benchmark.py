@@ -179,4 +179,4 @@ def test_the_report_sets_published_numbers_and_the_programs_calibration_beside_o
     episodes = _csv(benchmark_run / "tiny" / "eval" / "episodes.csv")
     lowest = min(float(e["delay"]) for e in episodes if e["controller"] == "fixed")
     assert f"at their lowest of 2 evaluation runs here: {lowest:.1f} s/veh" in report
-    assert "against RESCO's 2.0" in report
+    assert "against RESCO's FIXED (its fixed-time baseline) 2.0" in report
