@@ -86,22 +86,11 @@ def main(argv: list[str] | None = None) -> int:
             "single", [pattern], grids, args.runs, args.out / f"eval_{pattern}", metric="avg_queue",
             env_options=env_options, workers=args.workers,
         )  # fmt: skip
-        mine = [{"pattern": pattern, **r} for r in found.rows]
-        rows += [{k: r[k] for k in ("pattern", "baseline", "label", "options", *REPORTED)} for r in mine]
-        for baseline in grids:
-            best = next(
-                r
-                for r in mine
-                if json.loads(r["options"]) == found.selected[baseline] and r["baseline"] == baseline
-            )
-            default = next(
-                (
-                    r
-                    for r in mine
-                    if r["baseline"] == baseline and json.loads(r["options"]) == DEFAULTS[baseline]
-                ),
-                None,
-            )
+        rows += [{"pattern": pattern, **{k: r[k] for k in ("baseline", "label", "options", *REPORTED)}}
+                 for r in found.rows]  # fmt: skip
+        for baseline, best in found.best.items():
+            same = (r for r in found.rows if r["baseline"] == baseline)
+            default = next((r for r in same if json.loads(r["options"]) == DEFAULTS[baseline]), None)
             tuned.setdefault(pattern, {})[baseline] = {"best": best, "default": default}
     write_csv(args.out / "search.csv", rows)
     selected = {p: {b: json.loads(t["best"]["options"]) for b, t in bs.items()} for p, bs in tuned.items()}

@@ -40,11 +40,16 @@ watches upstream lanes; ``fixed`` is each network's own program and has nothing 
 @dataclass
 class Tuning:
     """What :func:`tune` found: ``rows`` (per configuration: ``label``, ``baseline``, ``options``
-    as JSON, and the mean of every metric over the validation runs) and ``selected`` (baseline
-    -> the options of its best configuration)."""
+    as JSON, and the mean of every metric over the validation runs) and ``best`` (baseline ->
+    the row of its best configuration)."""
 
     rows: list[dict]
-    selected: dict[str, dict[str, Any]]
+    best: dict[str, dict]
+
+    @property
+    def selected(self) -> dict[str, dict[str, Any]]:
+        """Baseline -> the options of its best configuration."""
+        return {baseline: json.loads(row["options"]) for baseline, row in self.best.items()}
 
 
 def configurations(grids: dict[str, Grid]) -> dict[str, tuple[str, dict]]:
@@ -125,8 +130,8 @@ def tune(
         mine = [r for r in result.rows if r["controller"] == label]
         means = {m: sum(float(r[m]) for r in mine) / len(mine) for m in METRICS}
         rows.append({"label": label, "baseline": baseline, "options": json.dumps(opts), **means})
-    selected = {}
-    for baseline in grids:
-        best = min((r for r in rows if r["baseline"] == baseline), key=lambda r: r[metric])
-        selected[baseline] = json.loads(best["options"])
-    return Tuning(rows, selected)
+    best = {
+        baseline: min((r for r in rows if r["baseline"] == baseline), key=lambda r: r[metric])
+        for baseline in grids
+    }
+    return Tuning(rows, best)
