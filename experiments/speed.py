@@ -53,7 +53,7 @@ def measure(task: dict) -> dict:
 
     from marl_tsc.env import TrafficSignalEnv
     from marl_tsc.scenario import is_named
-    from marl_tsc.sim import SimConfig, Simulation, _libsumo, sumo_home
+    from marl_tsc.sim import SimConfig, Simulation, load_libsumo, sumo_home
 
     # import the simulator before any clock starts: every mode pays it outside the timing
     if task["mode"] == "sumo_rl":
@@ -63,7 +63,7 @@ def measure(task: dict) -> dict:
         os.environ.setdefault("SUMO_HOME", str(sumo_home()))
         from sumo_rl import SumoEnvironment
     else:
-        _libsumo()
+        load_libsumo()
     demand = "P1" if is_named(task["net"]) else None
     timing = {"delta": task["delta"], "yellow": task["yellow"], "phases": task["phases"]}
     timing["backend"] = task.get("backend", "libsumo")

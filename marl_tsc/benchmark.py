@@ -235,6 +235,25 @@ def _fmt(value: Any, digits: int = 1) -> str:
     )
 
 
+def wall_line(study: Study) -> str:
+    """The wall times of the call that wrote the report, and what it found already done (a
+    resumed benchmark reuses finished models and evaluation runs: its times are the call's own)."""
+    models = list(study.trained.values())
+    reused = sum(m.trained_now == 0 for m in models)
+    episodes = sum(len(e.rows) for e in study.evaluations)
+    ran = sum(e.ran for e in study.evaluations)
+    line = (
+        f"Wall time of this call: tuning {study.wall_s.get('tuning', 0.0):.0f} s, training "
+        f"{study.wall_s['training']:.0f} s, evaluation {study.wall_s['evaluation']:.0f} s."
+    )
+    if reused or ran < episodes:
+        line += (
+            f" It found {reused} of {len(models)} models trained and {episodes - ran} of {episodes} "
+            "evaluation runs done before it (resumed), so these times are not those of a whole run."
+        )
+    return line
+
+
 def report(
     study: Study,
     names: dict[str, str],
@@ -264,8 +283,7 @@ def report(
         "",
         tuning,
         "",
-        f"Wall time: tuning {study.wall_s.get('tuning', 0.0):.0f} s, training "
-        f"{study.wall_s['training']:.0f} s, evaluation {study.wall_s['evaluation']:.0f} s.",
+        wall_line(study),
     ]
     for evaluation, (net, name) in zip(study.evaluations, names.items(), strict=True):
         paired = {p["controller"]: p for p in evaluation.paired if p["metric"] == "delay"}

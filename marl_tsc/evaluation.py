@@ -37,6 +37,7 @@ from marl_tsc.env import TrafficSignalEnv
 from marl_tsc.episode import run_episode
 from marl_tsc.executor import Outcome, make_executor
 from marl_tsc.files import output_folder, write_csv, write_json, write_text
+from marl_tsc.isolation import in_fresh_simulator
 from marl_tsc.learner import Learner
 from marl_tsc.plots import box_plots
 from marl_tsc.seeds import EVALUATION_BASE, validation_seed
@@ -88,12 +89,19 @@ def episode_task(task: EpisodeTask) -> dict[str, Any]:
     """Worker entry point: build the controller and env, run one episode, return its row.
 
     Controllers are cached per process (a learned one loads its checkpoint once); every episode
-    starts with ``controller.reset(env, seed)``, so nothing carries over between episodes."""
+    starts with ``controller.reset(env, seed)``, so nothing carries over between episodes. The
+    episode itself runs where libsumo has never simulated (:func:`marl_tsc.isolation.in_fresh_simulator`),
+    so its numbers do not depend on which episodes ran in the same worker before it."""
     start = time.perf_counter()
     key = json.dumps([task.controller, task.controller_options], sort_keys=True, default=str)
     if key not in _controllers:
         _controllers[key] = make_controller(task.controller, **task.controller_options)
-    controller = _controllers[key]
+    row = in_fresh_simulator(_episode_row, (task, _controllers[key]))
+    return {**row, "wall_s": time.perf_counter() - start}
+
+
+def _episode_row(job: tuple[EpisodeTask, Controller]) -> dict[str, Any]:
+    task, controller = job
     route_files = list(task.route_files) or None
     env = TrafficSignalEnv(net=task.net, demand=task.pattern, route_files=route_files, **task.env_options)
     try:
@@ -101,8 +109,7 @@ def episode_task(task: EpisodeTask) -> dict[str, Any]:
     finally:
         env.close()
     row = {k: getattr(task, k) for k in KEY}
-    timing = {"wall_s": time.perf_counter() - start, "sumo_s": env.sumo_seconds}
-    return {**row, **{m: metrics[m] for m in METRICS}, **timing}
+    return {**row, **{m: metrics[m] for m in METRICS}, "sumo_s": env.sumo_seconds}
 
 
 def plan(
@@ -306,16 +313,23 @@ def validate(learner: Learner, env_kwargs: dict[str, Any], runs: int, metric: st
     validation runs 0 .. runs-1 (:func:`marl_tsc.seeds.validation_seed`, disjoint from
     evaluation seeds).
 
-    The episode loop of every controller, in this process (the training env's episode is over
-    when this is called); the controller has its own generator, so the training's random draws
-    are unchanged. The :data:`marl_tsc.training.Validate` function of model selection."""
+    The episode loop of every controller, each run where libsumo has never simulated (as every
+    evaluation episode: :func:`marl_tsc.isolation.in_fresh_simulator`), so a score does not
+    depend on what the training process simulated before; the controller has its own generator,
+    so the training's random draws are unchanged. The :data:`marl_tsc.training.Validate`
+    function of model selection."""
     controller = DQNController.from_network(learner.q, learner.config.obs_scale)
+    jobs = [(controller, env_kwargs, validation_seed(r), metric) for r in range(runs)]
+    return float(np.mean([in_fresh_simulator(_validation_score, job) for job in jobs]))
+
+
+def _validation_score(job: tuple[Controller, dict[str, Any], int, str]) -> float:
+    controller, env_kwargs, seed, metric = job
     env = TrafficSignalEnv(**env_kwargs)
     try:
-        scores = [run_episode(env, controller, validation_seed(r))[metric] for r in range(runs)]
+        return float(run_episode(env, controller, seed)[metric])
     finally:
         env.close()
-    return float(np.mean(scores))
 
 
 def _progress(total: int, enabled: bool) -> Any:

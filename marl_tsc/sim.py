@@ -66,7 +66,9 @@ def sumo_home() -> Path:
     return Path(os.environ["SUMO_HOME"])
 
 
-def _libsumo() -> ModuleType:
+def load_libsumo() -> ModuleType:
+    """Import libsumo (resolving SUMO_HOME) without starting a simulation: a process that forks
+    children to simulate imports it once instead of in every child (:mod:`marl_tsc.isolation`)."""
     sumo_home()
     import libsumo
 
@@ -104,12 +106,19 @@ def gui_binary() -> Path:
 
 
 _live: Simulation | None = None
+_libsumo_starts = 0
 BACKENDS = ("libsumo", "traci")
 
 
 def libsumo_busy() -> bool:
     """Whether a libsumo simulation is live in this process (a second one must use TraCI)."""
     return _live is not None
+
+
+def libsumo_starts() -> int:
+    """How many libsumo simulations this process has started. After the first, a simulation may
+    not repeat what a fresh process gives for the same seed (:mod:`marl_tsc.isolation`)."""
+    return _libsumo_starts
 
 
 @dataclass(frozen=True)
@@ -270,13 +279,13 @@ class Simulation:
 
     # -- lifecycle ---------------------------------------------------------------------------
     def start(self) -> Simulation:
-        global _live
+        global _live, _libsumo_starts
         if self.config.backend not in BACKENDS:
             raise SimulationError(
                 f"unknown SUMO backend {self.config.backend!r}; expected one of {list(BACKENDS)}"
             )
         over_traci = self.config.gui or self.config.backend == "traci"
-        module = _traci() if over_traci else _libsumo()
+        module = _traci() if over_traci else load_libsumo()
         if not over_traci and (libsumo_busy() or module.simulation.isLoaded()):
             raise SimulationAlreadyRunning(
                 "a libsumo simulation is already running in this process; close it first "
@@ -299,6 +308,7 @@ class Simulation:
             if over_traci:
                 module.start(command, label=label)
             else:
+                _libsumo_starts += 1
                 module.start(command)
         except self._errors as err:
             raise SimulationError(f"SUMO could not start with {' '.join(command)}: {err}") from err

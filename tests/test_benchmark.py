@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 
 import pytest
 
@@ -112,6 +113,7 @@ def test_report_and_curves(benchmark_run):
     assert "protocol `resco`, learner preset `resco`" in report
     assert "dqn over 2 training seeds" in report and "paired vs best baseline (" in report
     assert "dqn below the best baseline (" in report
+    assert "Wall time of this call: tuning" in report and "(resumed)" not in report
     assert (benchmark_run / "tiny" / "training.png").stat().st_size > 0
 
 
@@ -141,6 +143,8 @@ def test_a_second_call_resumes_without_rework(benchmark_run, tiny_sumocfg, capsy
     assert main([*argv, "--out", str(benchmark_run), "--workers", "1", "--no-progress"]) == 0
     assert (benchmark_run / "summary.csv").read_text() == before
     assert model.stat().st_mtime_ns == stamp, "a finished model trains no further"
+    report = (benchmark_run / "report.md").read_text()
+    assert re.search(r"It found 2 of 2 models trained and (\d+) of \1 evaluation runs done before it", report)
 
 
 @pytest.mark.parametrize(

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from marl_tsc import paper, seeds
+from marl_tsc import evaluation, paper, seeds
 from marl_tsc.controllers import make_controller
 from marl_tsc.dqn import DQNConfig, QNetwork, huber, learn_step, make_optimizer
 from marl_tsc.env import TrafficSignalEnv
@@ -165,6 +165,8 @@ def test_grad_clip_bounds_the_step():
 
 def test_each_use_draws_seeds_from_its_own_range(monkeypatch, tmp_path):
     drawn: list[int] = []
+    # episodes here, in this process, so the spy sees them (isolation: tests/test_isolation.py)
+    monkeypatch.setattr(evaluation, "in_fresh_simulator", lambda fn, arg: fn(arg))
     reset = TrafficSignalEnv.reset
     monkeypatch.setattr(
         TrafficSignalEnv,
