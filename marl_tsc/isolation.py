@@ -58,7 +58,7 @@ def in_fresh_simulator(fn: Callable[[Any], T], arg: Any) -> T:
             return pool.submit(fn, arg).result()
     if libsumo_starts() == 0:
         return _in_forked_child(fn, arg)
-    if _helper is None or not _helper.is_alive():
+    if _helper is None or not _helper.usable():
         _helper = _Helper()
     return _helper.call(fn, arg)
 
@@ -73,16 +73,22 @@ class _Helper:
         self._process = context.Process(target=_serve, args=(theirs,), daemon=True, name="fresh-simulator")
         self._process.start()
         theirs.close()
+        self._broken = False
 
-    def is_alive(self) -> bool:
-        return self._process.is_alive()
+    def usable(self) -> bool:
+        return not self._broken and self._process.is_alive()
 
     def call(self, fn: Callable[[Any], T], arg: Any) -> T:
-        self._connection.send((fn, arg, os.getcwd()))
         try:
+            self._connection.send((fn, arg, os.getcwd()))
             ok, value = self._connection.recv()
-        except EOFError as err:
-            raise ChildProcessDied(f"the helper process running {_name(fn)} died") from err
+        except (EOFError, ConnectionError) as err:
+            self._broken = True  # the next call starts a new helper
+            self._process.kill()
+            raise ChildProcessDied(
+                f"the helper process that runs {_name(fn)} died (its error is printed above; a "
+                "script whose top level starts simulations needs `if __name__ == '__main__':`)"
+            ) from err
         if ok:
             return value
         raise value

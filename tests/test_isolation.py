@@ -59,3 +59,16 @@ def test_an_episode_task_does_not_simulate_in_its_worker():
     assert sim.libsumo_starts() == before  # the worker stays fresh for its next episode
     assert first["throughput"] > 0
     assert without_profile(first) == without_profile(second)
+
+
+def _kills_the_helper(_: object) -> None:
+    os.kill(os.getppid(), signal.SIGKILL)  # the forked child's parent: the helper
+
+
+def test_a_dead_helper_is_named_and_replaced_by_the_next_call():
+    _simulate_here()  # calls from here go through the helper
+    with pytest.raises(
+        isolation.ChildProcessDied, match=r"helper process that runs .*_kills_the_helper died"
+    ):
+        isolation.in_fresh_simulator(_kills_the_helper, None)
+    assert isolation.in_fresh_simulator(_where, 3)[:3:2] == (3, 0)  # a new helper
