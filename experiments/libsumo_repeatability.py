@@ -9,6 +9,11 @@ Runs the scenario (its own programs, no controller) ``--runs`` times with ``libs
 with the same ``--seed``, teleports off and any ``--sumo-arg``, and prints per run the hash of
 its tripinfo records (the file's header, which holds the date, left out) and the number of
 trips. One seed should give one hash. This is SUMO alone: marl_tsc is not imported.
+
+``--evaluation CONTROLLER`` instead runs marl_tsc's evaluation episodes (``episode_task``, which
+runs each episode in a fresh simulator process, :mod:`marl_tsc.isolation`) of that controller
+for runs 0 .. ``--runs``-1 forwards, then backwards, in this one process, and prints each run's
+delay in both orders: they must agree.
 """
 
 from __future__ import annotations
@@ -35,7 +40,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=100003)
     parser.add_argument("--runs", type=int, default=4)
     parser.add_argument("--sumo-arg", action="append", default=[], help="an extra SUMO argument")
+    parser.add_argument("--evaluation", metavar="CONTROLLER", help="run marl_tsc evaluation episodes")
     args = parser.parse_args(argv)
+    if args.evaluation:
+        return _evaluation_orders(args.net, args.evaluation, args.runs)
     import libsumo
     import sumo
 
@@ -58,6 +66,21 @@ def main(argv: list[str] | None = None) -> int:
         subprocess.run([binary, *options, "--tripinfo-output", str(out)], check=True, capture_output=True)
         print(f"| {run} | sumo, own process | {' | '.join(map(str, _digest(out)))} |", flush=True)
     return 0
+
+
+def _evaluation_orders(net: str, controller: str, runs: int) -> int:
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    from marl_tsc.evaluation import episode_task, plan
+
+    tasks = plan(net, None, [controller], runs)
+    forwards = [episode_task(t)["delay"] for t in tasks]
+    backwards = [episode_task(t)["delay"] for t in reversed(tasks)][::-1]
+    print("| run | delay, runs in order | delay, runs in reverse | same |\n|---|---|---|---|")
+    for run, (a, b) in enumerate(zip(forwards, backwards, strict=True)):
+        print(f"| {run} | {a:.4f} | {b:.4f} | {a == b} |")
+    same = sum(a == b for a, b in zip(forwards, backwards, strict=True))
+    print(f"{same} of {runs} runs agree")
+    return 0 if same == runs else 1
 
 
 if __name__ == "__main__":
