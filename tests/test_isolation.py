@@ -9,9 +9,11 @@ from pathlib import Path
 import pytest
 
 from marl_tsc import isolation, sim
-from marl_tsc.evaluation import episode_task, plan
+from marl_tsc.dqn import DQNConfig
+from marl_tsc.evaluation import episode_task, plan, validate
 from marl_tsc.metrics import without_profile
 from marl_tsc.sim import SimConfig, Simulation
+from marl_tsc.training import TrainConfig, train
 
 ROOT = Path(__file__).resolve().parent.parent
 SINGLE = ROOT / "networks" / "single"
@@ -72,3 +74,13 @@ def test_a_dead_helper_is_named_and_replaced_by_the_next_call():
     ):
         isolation.in_fresh_simulator(_kills_the_helper, None)
     assert isolation.in_fresh_simulator(_where, 3)[:3:2] == (3, 0)  # a new helper
+
+
+def test_validation_episodes_run_outside_the_training_process():
+    dqn = DQNConfig(batch_size=8, buffer_size=64)
+    config = TrainConfig(
+        episodes=2, seed=3, env_options={"horizon": 60}, dqn=dqn, validate_every=1, validation_runs=2
+    )
+    before = sim.libsumo_starts()
+    train(config, validate)
+    assert sim.libsumo_starts() - before == 2  # the two training episodes; 4 validation runs elsewhere
