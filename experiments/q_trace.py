@@ -19,7 +19,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -47,10 +46,6 @@ def main(argv: list[str] | None = None) -> int:
     env = TrafficSignalEnv(net=args.net, **task.env_options)
     width = model.obs_dim - model.n_actions - 1  # the per-lane counts come first, then phase, minutes
 
-    def q_values(obs: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            return model.q(torch.as_tensor(obs[None] * model.obs_scale, dtype=torch.float32))[0].numpy()
-
     print("| time s | max count | summed counts | minutes in green | Q | Q, minutes <= 1 | Q, counts <= 10 |")
     print("|---|---|---|---|---|---|---|")
     observations, infos = env.reset(seed=args.seed)
@@ -63,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
             short, capped = obs.copy(), obs.copy()
             short[-1] = min(short[-1], 1.0)
             capped[:width] = np.minimum(capped[:width], 10)
-            cells = [" ".join(f"{v:.1f}" for v in q_values(o)) for o in (obs, short, capped)]
+            cells = [" ".join(f"{v:.1f}" for v in model.q_values(o[None])[0]) for o in (obs, short, capped)]
             print(f"| {now:.0f} | {obs[:width].max():g} | {obs[:width].sum():g} | {obs[-1]:.2f} | "
                   + " | ".join(cells) + " |")  # fmt: skip
             next_row += args.every
