@@ -96,20 +96,29 @@ def episode_task(task: EpisodeTask) -> dict[str, Any]:
     key = json.dumps([task.controller, task.controller_options], sort_keys=True, default=str)
     if key not in _controllers:
         _controllers[key] = make_controller(task.controller, **task.controller_options)
-    row = in_fresh_simulator(_episode_row, (task, _controllers[key]))
-    return {**row, "wall_s": time.perf_counter() - start}
+    env_kwargs = {
+        "net": task.net,
+        "demand": task.pattern,
+        "route_files": list(task.route_files) or None,
+        **task.env_options,
+    }
+    metrics, sumo_s = in_fresh_simulator(_fresh_episode, (_controllers[key], env_kwargs, task.seed))
+    row = {k: getattr(task, k) for k in KEY}
+    timing = {"wall_s": time.perf_counter() - start, "sumo_s": sumo_s}
+    return {**row, **{m: metrics[m] for m in METRICS}, **timing}
 
 
-def _episode_row(job: tuple[EpisodeTask, Controller]) -> dict[str, Any]:
-    task, controller = job
-    route_files = list(task.route_files) or None
-    env = TrafficSignalEnv(net=task.net, demand=task.pattern, route_files=route_files, **task.env_options)
+def _fresh_episode(job: tuple[Controller, dict[str, Any], int]) -> tuple[dict[str, float], float]:
+    """One episode of ``TrafficSignalEnv(**env_kwargs)`` under the controller with SUMO seed
+    ``seed``: its metrics and its seconds inside SUMO's step. Run through
+    :func:`marl_tsc.isolation.in_fresh_simulator` by evaluation and validation alike."""
+    controller, env_kwargs, seed = job
+    env = TrafficSignalEnv(**env_kwargs)
     try:
-        metrics = run_episode(env, controller, task.seed)
+        metrics = run_episode(env, controller, seed)
     finally:
         env.close()
-    row = {k: getattr(task, k) for k in KEY}
-    return {**row, **{m: metrics[m] for m in METRICS}, "sumo_s": env.sumo_seconds}
+    return metrics, env.sumo_seconds
 
 
 def plan(
@@ -319,17 +328,8 @@ def validate(learner: Learner, env_kwargs: dict[str, Any], runs: int, metric: st
     so the training's random draws are unchanged. The :data:`marl_tsc.training.Validate`
     function of model selection."""
     controller = DQNController.from_network(learner.q, learner.config.obs_scale)
-    jobs = [(controller, env_kwargs, validation_seed(r), metric) for r in range(runs)]
-    return float(np.mean([in_fresh_simulator(_validation_score, job) for job in jobs]))
-
-
-def _validation_score(job: tuple[Controller, dict[str, Any], int, str]) -> float:
-    controller, env_kwargs, seed, metric = job
-    env = TrafficSignalEnv(**env_kwargs)
-    try:
-        return float(run_episode(env, controller, seed)[metric])
-    finally:
-        env.close()
+    jobs = [(controller, env_kwargs, validation_seed(r)) for r in range(runs)]
+    return float(np.mean([in_fresh_simulator(_fresh_episode, job)[0][metric] for job in jobs]))
 
 
 def _progress(total: int, enabled: bool) -> Any:
