@@ -16,7 +16,7 @@ from pettingzoo import ParallelEnv
 from marl_tsc import scenario as scenarios
 from marl_tsc.drawing import NetworkDrawing
 from marl_tsc.metrics import EpisodeMetrics, EpisodeStatistics
-from marl_tsc.observations import OBSERVATIONS
+from marl_tsc.observations import OBSERVATIONS, WithJunctionId
 from marl_tsc.rewards import REWARDS
 from marl_tsc.signal import (
     NETWORK_PROGRAM,
@@ -67,6 +67,9 @@ class EnvOptions:
             observation's and reward's lanes; 0, the default: the incoming lanes only). The
             walk goes back through junctions without a signal (:func:`marl_tsc.state.upstream_lanes`);
             RESCO's detectors reach 200 m. The metrics keep counting the incoming lanes only.
+        junction_id: append a one-hot of the agent's index to its observation
+            (:class:`marl_tsc.observations.WithJunctionId`): a junction embedding for the shared
+            network. Default False.
         backend: ``"libsumo"`` (in-process, the fast path; one simulation per process),
             ``"traci"`` (SUMO in its own process: several envs in one process, slower), or
             ``"auto"`` (default): libsumo, and TraCI, with a warning, when another env of this
@@ -85,6 +88,7 @@ class EnvOptions:
     additional_files: tuple[str, ...] = ()
     timing: str = "paper"
     upstream: float = 0.0
+    junction_id: bool = False
     backend: str = "auto"
 
     def __post_init__(self) -> None:
@@ -123,6 +127,8 @@ class EnvOptions:
             or self.upstream < 0
         ):
             raise ValueError(f"option 'upstream' must be a distance >= 0 m, got {self.upstream!r}")
+        if not isinstance(self.junction_id, bool):
+            raise TypeError(f"option 'junction_id' must be True or False, got {self.junction_id!r}")
         if self.timing not in TIMINGS:
             raise ValueError(f"unknown timing {self.timing!r}; expected one of {list(TIMINGS)}")
         if self.timing == "fixed_step" and self.delta <= self.yellow:
@@ -245,7 +251,7 @@ class TrafficSignalEnv(ParallelEnv):
     - ``render_mode``: None (default), ``"human"`` or ``"rgb_array"`` (see Rendering).
     - options of :class:`EnvOptions`: ``delta``, ``yellow``, ``horizon``, ``phases``,
       ``observation``, ``reward``, ``time_to_teleport``, ``sumo_args``, ``sumo_program``,
-      ``additional_files``, ``timing``, ``upstream``, ``backend``.
+      ``additional_files``, ``timing``, ``upstream``, ``junction_id``, ``backend``.
 
     libsumo holds one simulation per process: at most one env per process can be between reset
     and the end of its episode (a second raises :class:`marl_tsc.sim.SimulationAlreadyRunning`).
@@ -321,6 +327,8 @@ class TrafficSignalEnv(ParallelEnv):
             self.options.upstream,
         )
         self._observe = OBSERVATIONS[self.options.observation](self.layout)
+        if self.options.junction_id:
+            self._observe = WithJunctionId(self._observe)
         self._reward = REWARDS[self.options.reward]
         reads = {*getattr(self._observe, "reads", ()), *getattr(self._reward, "reads", ())}
         self._read_waiting = "waiting" in reads  # one more read per lane, only when used
@@ -615,6 +623,7 @@ class TrafficSignalEnv(ParallelEnv):
             waiting=None
             if self._reading.waiting is None
             else self.layout.gather(self._reading.waiting).astype(np.float32),
+            outgoing_halting=self.layout.gather_outgoing(self._reading.halting).astype(np.float32),
         )
 
     def _observations(self, state: TrafficState) -> dict[str, np.ndarray]:

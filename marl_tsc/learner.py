@@ -43,13 +43,13 @@ import torch
 from marl_tsc.dqn import DQNConfig, QNetwork, ReplayBuffer, epsilon, make_optimizer, select_actions
 from marl_tsc.files import atomic_write
 
-MODEL_OPTIONS = ("observation", "reward", "delta", "yellow", "phases", "timing", "upstream")
+MODEL_OPTIONS = ("observation", "reward", "delta", "yellow", "phases", "timing", "upstream", "junction_id")
 """Env options a trained model depends on: what it sees, what it was rewarded for, how long its
 decisions last (and with which timing) and which phases its actions mean (the padding is in the
-checkpoint's shape). A checkpoint written before ``timing`` and ``upstream`` existed was trained
-with ``"paper"`` and 0."""
+checkpoint's shape). A checkpoint written before ``timing``, ``upstream`` and ``junction_id``
+existed was trained with ``"paper"``, 0 and False."""
 
-ADDED_OPTIONS = {"timing": "paper", "upstream": 0.0}
+ADDED_OPTIONS = {"timing": "paper", "upstream": 0.0, "junction_id": False}
 """MODEL_OPTIONS added after checkpoints were first written, with the value every earlier model
 was trained with; a model's identity leaves them out at that value, so it does not change."""
 

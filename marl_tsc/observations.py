@@ -95,8 +95,7 @@ class QueueAndIdObservation(Observation):
         return spaces.Box(0.0, np.inf, shape=(width,), dtype=np.float32)
 
     def __call__(self, state: TrafficState) -> np.ndarray:
-        ids = np.eye(len(self.layout.agents), dtype=np.float32)
-        return np.concatenate([state.halting.astype(np.float32), ids], axis=1)
+        return np.concatenate([state.halting.astype(np.float32), junction_ids(self.layout)], axis=1)
 
 
 @register_observation("queue_neighbours")
@@ -220,3 +219,37 @@ class QueueMovingWaitAndPhaseObservation(QueueMovingAndPhaseObservation):
         lanes = 2 * self.layout.max_lanes
         wait = (state.waiting / 60.0).astype(np.float32)
         return np.concatenate([base[:, :lanes], wait, base[:, lanes:]], axis=1)
+
+
+def junction_ids(layout: AgentLayout) -> np.ndarray:
+    """One-hot agent indices, shape (n_agents, n_agents), float32: row a is 1 at column a."""
+    return np.eye(len(layout.agents), dtype=np.float32)
+
+
+class WithJunctionId(Observation):
+    """Any observation followed by a one-hot of the agent's index (env option ``junction_id``).
+
+    ## Description
+    For one network shared by all agents: the first layer's weights on the one-hot are a
+    learned embedding of each junction, added to the first hidden layer, so the shared network
+    can act differently at junctions whose observations look alike. The index is the agent's
+    position in ``env.possible_agents``, so a model is tied to the network it was trained on
+    (as any model whose observation pads to that network's largest junction is).
+
+    ## Observation Space
+    ``Box(0, inf, shape=(dim + n_agents,), float32)``: the wrapped observation's ``dim`` entries,
+    then ``n_agents`` entries, 1 at the agent's own index, else 0.
+    """
+
+    def __init__(self, inner: Observation) -> None:
+        super().__init__(inner.layout)
+        self.inner = inner
+        self.name = f"{inner.name}+junction_id"
+        self.reads = inner.reads
+
+    def space(self) -> spaces.Box:
+        width = self.inner.space().shape[0] + len(self.layout.agents)
+        return spaces.Box(0.0, np.inf, shape=(width,), dtype=np.float32)
+
+    def __call__(self, state: TrafficState) -> np.ndarray:
+        return np.concatenate([self.inner(state), junction_ids(self.layout)], axis=1)

@@ -80,3 +80,26 @@ def negative_wait(previous: TrafficState, state: TrafficState) -> np.ndarray:
 
 
 negative_wait.reads = ("waiting",)
+
+
+@register_reward("pressure")
+def negative_pressure(previous: TrafficState, state: TrafficState) -> np.ndarray:
+    """Minus the agent's pressure after the action: queue in, minus queue out.
+
+    ## Reward
+    ``R_t = -(L_{t+1} - O_{t+1})``: minus the halting vehicles on the agent's incoming lanes
+    (and its upstream lanes, env option ``upstream``) plus the halting vehicles on its outgoing
+    lanes (the lanes its controlled links lead to), at the next decision step. Units: vehicles.
+    RESCO's ``pressure`` reward, except that RESCO subtracts the outgoing lanes only where they
+    enter another signalised junction; here every outgoing lane counts, so a queue standing on
+    an exit (a full road beyond the light) lowers the pressure too. Maximising it sends vehicles
+    where there is room for them, which is what max-pressure does greedily (Varaiya 2013); it
+    can be positive.
+
+    Returns:
+        float32 array of shape (n_agents,).
+    """
+    del previous
+    if state.outgoing_halting is None:
+        raise ValueError("reward 'pressure' needs the state's outgoing_halting (built by the env)")
+    return (state.outgoing_halting.sum(axis=1) - state.total_halting).astype(np.float32)

@@ -30,6 +30,10 @@ class AgentLayout:
         n_incoming: the first ``n_incoming`` watched lanes are incoming lanes.
         neighbours: shape (n_agents, 4), int; for each compass side N, E, S, W the index of the
             agent whose junction feeds this one from that side, -1 where none does.
+        out_index: shape (n_agents, max_out); ``lanes[out_index[a, k]]`` is agent a's k-th
+            outgoing lane (the lanes its controlled links lead to, sorted; padding points at
+            lane 0 and is masked out).
+        out_mask: shape (n_agents, max_out), bool; True where the entry is a real lane.
     """
 
     agents: tuple[str, ...]
@@ -39,6 +43,8 @@ class AgentLayout:
     n_actions: np.ndarray
     n_incoming: int
     neighbours: np.ndarray
+    out_index: np.ndarray
+    out_mask: np.ndarray
 
     @classmethod
     def build(
@@ -54,13 +60,10 @@ class AgentLayout:
         extra = [lane for a in agents for lane in feeding[a] if lane not in incoming and lane not in outgoing]
         lanes = (*incoming, *outgoing, *dict.fromkeys(extra))
         position = {lane: i for i, lane in enumerate(lanes)}
-        per_agent = [(*network.junctions[a].incoming_lanes, *feeding[a]) for a in agents]
-        width = max(len(x) for x in per_agent)
-        index = np.zeros((len(agents), width), dtype=np.int64)
-        mask = np.zeros((len(agents), width), dtype=bool)
-        for row, agent_lanes in enumerate(per_agent):
-            index[row, : len(agent_lanes)] = [position[lane] for lane in agent_lanes]
-            mask[row, : len(agent_lanes)] = True
+        index, mask = _padded_rows(
+            [(*network.junctions[a].incoming_lanes, *feeding[a]) for a in agents], position
+        )
+        out_index, out_mask = _padded_rows([network.junctions[a].outgoing_lanes for a in agents], position)
         neighbours = np.full((len(agents), 4), -1, dtype=np.int64)
         row_of = {agent: row for row, agent in enumerate(agents)}
         for row, agent in enumerate(agents):
@@ -69,7 +72,7 @@ class AgentLayout:
                 if upstream in row_of:
                     neighbours[row, "NESW".index(link.approach)] = row_of[upstream]
         actions = np.asarray(n_actions, dtype=np.int64)
-        return cls(agents, lanes, index, mask, actions, len(incoming), neighbours)
+        return cls(agents, lanes, index, mask, actions, len(incoming), neighbours, out_index, out_mask)
 
     @property
     def max_lanes(self) -> int:
@@ -82,6 +85,21 @@ class AgentLayout:
     def gather(self, per_lane: np.ndarray) -> np.ndarray:
         """Per-lane values (n_lanes,) -> per-agent padded rows (n_agents, max_lanes), zeros in padding."""
         return np.where(self.lane_mask, per_lane[self.lane_index], 0)
+
+    def gather_outgoing(self, per_lane: np.ndarray) -> np.ndarray:
+        """Per-lane values (n_lanes,) -> each agent's outgoing lanes (n_agents, max_out), zeros in padding."""
+        return np.where(self.out_mask, per_lane[self.out_index], 0)
+
+
+def _padded_rows(rows: list[tuple[str, ...]], position: dict[str, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Lane ids per agent -> (index into the watched lanes, mask), both (n_agents, widest row)."""
+    width = max(len(row) for row in rows)
+    index = np.zeros((len(rows), width), dtype=np.int64)
+    mask = np.zeros((len(rows), width), dtype=bool)
+    for r, lanes in enumerate(rows):
+        index[r, : len(lanes)] = [position[lane] for lane in lanes]
+        mask[r, : len(lanes)] = True
+    return index, mask
 
 
 def upstream_lanes(network: Network, agent: str, metres: float) -> tuple[str, ...]:
@@ -144,6 +162,9 @@ class TrafficState:
         waiting: shape (n_agents, max_lanes), float32; seconds the vehicles on each lane of the
             agent have waited (:attr:`marl_tsc.sim.LaneReading.waiting`); None unless the
             observation or reward reads it (``reads = ("waiting",)``).
+        outgoing_halting: shape (n_agents, max_out), float32; halting vehicles on each outgoing
+            lane of the agent (:attr:`AgentLayout.out_index`), zero in padding; None where the
+            state was built without it.
     """
 
     time: float
@@ -152,6 +173,7 @@ class TrafficState:
     phase: np.ndarray
     time_in_phase: np.ndarray
     waiting: np.ndarray | None = None
+    outgoing_halting: np.ndarray | None = None
 
     @property
     def total_halting(self) -> np.ndarray:

@@ -52,6 +52,48 @@ def test_optional_features(make_env, observation, width):
         assert obs["J0_0"][12:].tolist() == [0.0, totals["J0_1"], totals["J1_0"], 0.0]
 
 
+def test_junction_id_option_appends_the_agents_one_hot_to_any_observation(make_env):
+    def after_eight_steps(**extra):
+        env = make_env(net="grid2x2", demand="P1", horizon=200, observation="queue_moving_phase", **extra)
+        obs, _ = env.reset(seed=0)
+        for _ in range(8):
+            obs, *_ = env.step(dict.fromkeys(env.agents, 1))
+        env.close()
+        return env, obs
+
+    plain, before = after_eight_steps()
+    tagged, obs = after_eight_steps(junction_id=True)
+    width = plain.observation_space("J0_0").shape[0]
+    assert tagged.observation_space("J0_0").shape == (width + 4,)
+    for row, agent in enumerate(tagged.possible_agents):
+        assert obs[agent][:width].tolist() == before[agent].tolist()  # same traffic, same seed
+        assert obs[agent][width:].tolist() == np.eye(4)[row].tolist()
+    with pytest.raises(TypeError, match="junction_id"):
+        make_env(net="grid2x2", demand="P1", junction_id="yes")
+
+
+def test_pressure_reward_is_outgoing_minus_incoming_halting(make_env):
+    env = make_env(net="arterial3", demand="P1", horizon=400, reward="pressure")
+    env.reset(seed=1)
+    api, seen = env.simulation.api, 0
+    junctions = env.network.junctions
+
+    def halting(lanes):
+        return sum(api.lane.getLastStepHaltingNumber(lane) for lane in lanes)
+
+    while env.agents:
+        # the middle light holds one phase: its other approaches queue back onto its neighbours' exits
+        _, rewards, *_ = env.step({a: 0 for a in env.agents})
+        if not env.agents:
+            break
+        for agent in env.possible_agents:
+            incoming = halting(junctions[agent].incoming_lanes)
+            outgoing = halting(junctions[agent].outgoing_lanes)
+            assert rewards[agent] == outgoing - incoming
+            seen += outgoing > 0
+    assert seen > 3, "some outgoing lane must hold a queue for the test to mean anything"
+
+
 def test_shared_dqn_holds_every_agents_transitions(tmp_path):
     agent = train(
         TrainConfig(
