@@ -8,7 +8,9 @@ the training loop (episodes, resume, logging, validation) in :mod:`marl_tsc.trai
 Batched over agents from the start: one forward pass chooses every junction's action, the replay
 buffer holds all agents' transitions, and one set of weights is shared by all agents
 (independent learners: each agent treats the others as part of its environment). The paper's
-single intersection is the case n_agents = 1.
+single intersection is the case n_agents = 1. With ``independent`` every agent has its own
+weights instead (independent DQN), still one batched forward pass: the per-agent layers hold
+their weights stacked, shape (n_agents, in, out), and each agent learns from its own transitions.
 
 Choices the paper leaves open (its Fig. 3 is not available):
 
@@ -77,6 +79,9 @@ class DQNConfig:
     from s_{t+n} with gamma^n (shorter at the episode's end); 1: the paper's one-step target"""
     torch_threads: int = 1
     """torch CPU threads for the learner (small networks run fastest on one)"""
+    independent: bool = False
+    """one Q-network per agent (independent DQN), each trained on its own agent's transitions
+    (``batch_size`` per agent per update); False: one network shared by every agent"""
 
     def __post_init__(self) -> None:
         if self.optimizer not in ("sgd", "adam"):
@@ -92,29 +97,59 @@ class DQNConfig:
 
 
 # -- Q-network -----------------------------------------------------------------------------------
+class AgentLinear(nn.Module):
+    """``n_agents`` linear layers applied side by side: (..., n_agents, in) -> (..., n_agents, out).
+
+    Agent a's layer is ``x @ weight[a] + bias[a]``; weights (n_agents, in, out), bias
+    (n_agents, out), initialised as :class:`torch.nn.Linear` initialises one layer
+    (uniform in +-1/sqrt(in)).
+    """
+
+    def __init__(self, n_agents: int, in_features: int, out_features: int) -> None:
+        super().__init__()
+        bound = 1.0 / math.sqrt(in_features)
+        self.weight = nn.Parameter(torch.empty(n_agents, in_features, out_features).uniform_(-bound, bound))
+        self.bias = nn.Parameter(torch.empty(n_agents, out_features).uniform_(-bound, bound))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.einsum("...ai,aio->...ao", x, self.weight) + self.bias
+
+
 class QNetwork(nn.Module):
     """MLP from an observation (obs_dim,) to one Q-value per action (n_actions,).
 
-    Works on any leading batch shape: (..., obs_dim) -> (..., n_actions). With ``dueling`` the
-    last hidden layer feeds a value head V (1) and an advantage head A (n_actions), combined as
-    ``V + A - mean(A)`` (Wang et al., 2016).
+    Shared (``n_agents`` None): one MLP for every agent, on any leading batch shape:
+    (..., obs_dim) -> (..., n_actions). Per agent (``n_agents`` an int, independent DQN): one
+    MLP per agent, batched; the second-to-last axis runs over the agents in the env's order:
+    (..., n_agents, obs_dim) -> (..., n_agents, n_actions) (:func:`q_rows` takes rows instead).
+    With ``dueling`` the last hidden layer feeds a value head V (1) and an advantage head A
+    (n_actions), combined as ``V + A - mean(A)`` (Wang et al., 2016).
     """
 
     def __init__(
-        self, obs_dim: int, n_actions: int, hidden: tuple[int, ...] = (64, 64), dueling: bool = False
+        self,
+        obs_dim: int,
+        n_actions: int,
+        hidden: tuple[int, ...] = (64, 64),
+        dueling: bool = False,
+        n_agents: int | None = None,
     ) -> None:
         super().__init__()
-        self.obs_dim, self.n_actions, self.dueling = obs_dim, n_actions, dueling
+        self.obs_dim, self.n_actions, self.dueling, self.n_agents = obs_dim, n_actions, dueling, n_agents
+
+        def linear(width: int, size: int) -> nn.Module:
+            return nn.Linear(width, size) if n_agents is None else AgentLinear(n_agents, width, size)
+
         layers: list[nn.Module] = []
         width = obs_dim
         for size in hidden:
-            layers += [nn.Linear(width, size), nn.ReLU()]
+            layers += [linear(width, size), nn.ReLU()]
             width = size
         if dueling:
-            self.value = nn.Linear(width, 1)
-            self.advantage = nn.Linear(width, n_actions)
+            self.value = linear(width, 1)
+            self.advantage = linear(width, n_actions)
         else:
-            layers.append(nn.Linear(width, n_actions))
+            layers.append(linear(width, n_actions))
         self.net = nn.Sequential(*layers)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
@@ -123,6 +158,18 @@ class QNetwork(nn.Module):
         features = self.net(obs)
         advantage = self.advantage(features)
         return self.value(features) + advantage - advantage.mean(dim=-1, keepdim=True)
+
+
+def q_rows(q_network: nn.Module, obs: torch.Tensor) -> torch.Tensor:
+    """Q-values (n, n_actions) of observation rows (n, obs_dim). A per-agent network reads the
+    rows as agents in the env's order, repeated (n a multiple of its n_agents: several envs'
+    decisions stacked)."""
+    n_agents = getattr(q_network, "n_agents", None)
+    if n_agents is None:
+        return q_network(obs)
+    if len(obs) % n_agents:
+        raise ValueError(f"a per-agent Q-network of {n_agents} agents got {len(obs)} observation rows")
+    return q_network(obs.reshape(-1, n_agents, obs.shape[-1])).reshape(len(obs), -1)
 
 
 def masked(q: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -168,10 +215,17 @@ class ReplayBuffer:
         self.pos = (self.pos + 1) % self.slots
         self.full = self.full or self.pos == 0
 
-    def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
-        """``batch_size`` transitions drawn uniformly with replacement; arrays (batch, ...)."""
+    def sample(
+        self, batch_size: int, rng: np.random.Generator, per_agent: bool = False
+    ) -> dict[str, np.ndarray]:
+        """``batch_size`` transitions drawn uniformly with replacement; arrays (batch, ...).
+        ``per_agent`` (independent DQN): ``batch_size`` slots with every agent's transition in
+        each, arrays (batch, n_agents, ...), so that each agent's network learns from its own."""
         filled = self.slots if self.full else self.pos
         slot = rng.integers(0, filled, size=batch_size)
+        if per_agent:
+            names = ("obs", "actions", "rewards", "next_obs", "terminated", "next_mask", "steps")
+            return {name: getattr(self, name)[slot] for name in names}
         agent = rng.integers(0, self.n_agents, size=batch_size)
         return {
             "obs": self.obs[slot, agent],
@@ -209,7 +263,7 @@ def select_actions(
     """Epsilon-greedy actions for all agents in one forward pass.
 
     Args:
-        obs: (n_agents, obs_dim) observations.
+        obs: (n_agents, obs_dim) observations (a per-agent network: in the env's agent order).
         mask: (n_agents, n_actions) valid actions (1) per agent.
         eps: exploration rate; one uniform draw per agent decides explore or exploit, and an
             exploring agent picks uniformly among its valid actions.
@@ -218,7 +272,7 @@ def select_actions(
         (n_agents,) int64 actions.
     """
     with torch.no_grad():
-        q = q_network(torch.as_tensor(obs * obs_scale, dtype=torch.float32))
+        q = q_rows(q_network, torch.as_tensor(obs * obs_scale, dtype=torch.float32))
         greedy = masked(q, torch.as_tensor(mask)).argmax(dim=-1).numpy()
     explore = rng.random(len(obs)) < eps
     actions = greedy.copy()
@@ -231,7 +285,7 @@ def select_actions(
 def td_target(
     q_network: QNetwork, target_network: QNetwork, batch: dict[str, torch.Tensor], gamma: float, double: bool
 ) -> torch.Tensor:
-    """Learning target y of equation (8), shape (batch,).
+    """Learning target y of equation (8), shape (batch,) (per-agent batches: (batch, n_agents)).
 
     ``y = r + gamma * (1 - terminated) * Q_target(s', argmax_a' Q_online(s', a'))`` (double DQN),
     or ``max_a' Q_target(s', a')`` when ``double`` is False. Invalid next actions are masked.

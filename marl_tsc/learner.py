@@ -70,7 +70,8 @@ class Learner:
     Args:
         obs_dim: length of one junction's observation.
         n_actions: actions per junction (the largest junction's; masks pad the rest).
-        n_agents: junctions driven by the shared network (the replay's second axis).
+        n_agents: junctions driven by the network (the replay's second axis; with
+            ``config.independent`` also the number of per-agent networks).
         config: hyper-parameters.
         seed: seeds torch (initial weights) and the learner's numpy generator (exploration,
             minibatch sampling).
@@ -80,7 +81,8 @@ class Learner:
         self.config = config
         self.obs_dim, self.n_actions, self.n_agents = obs_dim, n_actions, n_agents
         torch.manual_seed(seed)
-        self.q = QNetwork(obs_dim, n_actions, config.hidden, config.dueling)
+        per_agent = n_agents if config.independent else None  # independent DQN: one network per agent
+        self.q = QNetwork(obs_dim, n_actions, config.hidden, config.dueling, per_agent)
         self.target = copy.deepcopy(self.q)
         self.optimizer = make_optimizer(self.q, config)
         self.buffer = ReplayBuffer(config.buffer_size, n_agents, obs_dim, n_actions)

@@ -288,7 +288,7 @@ def run_training(
 
     def learn_once(active: list[int]) -> None:
         if len(learner.buffer) >= config.dqn.batch_size:
-            batch = learner.buffer.sample(config.dqn.batch_size, learner.rng)
+            batch = learner.buffer.sample(config.dqn.batch_size, learner.rng, config.dqn.independent)
             loss = learn_step(learner.q, learner.target, learner.optimizer, batch, config.dqn)
             learner.updates += 1
             for k in active:

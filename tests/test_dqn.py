@@ -10,7 +10,16 @@ import torch
 from torch import nn
 
 from marl_tsc.controllers import ControllerError, DQNController, make_controller
-from marl_tsc.dqn import DQNConfig, QNetwork, ReplayBuffer, epsilon, huber, select_actions, td_target
+from marl_tsc.dqn import (
+    DQNConfig,
+    QNetwork,
+    ReplayBuffer,
+    epsilon,
+    huber,
+    q_rows,
+    select_actions,
+    td_target,
+)
 from marl_tsc.episode import run_episode
 from marl_tsc.evaluation import validate
 from marl_tsc.learner import (
@@ -110,6 +119,37 @@ def test_batched_forward_equals_per_agent_forward():
     batched = q(obs)
     for i in range(9):
         assert torch.allclose(batched[i], q(obs[i]), atol=1e-6)
+
+
+@pytest.mark.parametrize("dueling", [False, True])
+def test_per_agent_network_keeps_each_agents_weights_apart(dueling):
+    torch.manual_seed(0)
+    q = QNetwork(5, 3, (8, 8), dueling=dueling, n_agents=3)
+    obs = torch.rand(4, 3, 5)  # (batch, agents, obs_dim)
+    out = q(obs)
+    assert out.shape == (4, 3, 3)
+    changed = obs.clone()
+    changed[:, 1] += 1.0
+    moved = (q(changed) - out).abs().sum(dim=(0, 2))
+    assert moved[1] > 0 and moved[0] == 0 and moved[2] == 0  # only agent 1's Q-values move
+    q(obs)[:, 0, 0].sum().backward()  # a loss on agent 0 alone (one action: dueling centres A)
+    for parameter in q.parameters():
+        assert parameter.grad[0].abs().sum() > 0 and parameter.grad[1:].abs().sum() == 0
+    rows = obs.reshape(12, 5)  # three envs' decisions stacked, agents in order
+    assert torch.allclose(q_rows(q, rows), out.reshape(12, 3))
+    with pytest.raises(ValueError, match="3 agents got 4"):
+        q_rows(q, rows[:4])
+
+
+def test_per_agent_replay_samples_whole_slots():
+    buffer = ReplayBuffer(capacity=30, n_agents=3, obs_dim=2, n_actions=2)
+    for step in range(4):
+        obs = np.array([[step, a] for a in range(3)], np.float32)
+        buffer.add(obs, np.zeros(3), np.arange(3, dtype=np.float32), obs, np.zeros(3), np.ones((3, 2)))
+    batch = buffer.sample(16, np.random.default_rng(0), per_agent=True)
+    assert batch["obs"].shape == (16, 3, 2) and batch["rewards"].shape == (16, 3)
+    assert (batch["obs"][:, :, 1] == np.arange(3)).all()  # column a holds agent a's transitions
+    assert (batch["rewards"] == np.arange(3)).all()
 
 
 def test_action_selection_respects_masks_and_draws_per_agent():

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 from pettingzoo.test import parallel_api_test
 
 from marl_tsc import run as run_cli
-from marl_tsc.controllers import make_controller
+from marl_tsc.controllers import ControllerError, make_controller
 from marl_tsc.dqn import DQNConfig
 from marl_tsc.episode import run_episode
 from marl_tsc.scenario import resolve
@@ -92,6 +93,35 @@ def test_pressure_reward_is_outgoing_minus_incoming_halting(make_env):
             assert rewards[agent] == outgoing - incoming
             seen += outgoing > 0
     assert seen > 3, "some outgoing lane must hold a queue for the test to mean anything"
+
+
+def test_independent_dqn_trains_one_network_per_agent_and_evaluates(tmp_path, make_env):
+    agent = train(
+        TrainConfig(
+            net="grid2x2",
+            demand="P1",
+            episodes=1,
+            seed=0,
+            env_options={"horizon": 200},
+            dqn=DQNConfig(batch_size=8, buffer_size=400, independent=True),
+            checkpoint=tmp_path / "m.pt",
+        )
+    )
+    assert agent.updates > 0
+    first = agent.q.net[0].weight
+    assert first.shape == (4, 12, 64)  # (agents, obs_dim, hidden)
+    controller = make_controller("dqn", checkpoint=str(tmp_path / "m.pt"))
+    env = make_env(net="grid2x2", demand="P1", horizon=200)
+    metrics = run_episode(env, controller, seed=5)
+    assert metrics["seconds"] == 200
+    obs = np.random.default_rng(0).random((4, 12)).astype(np.float32) * 5
+    with torch.no_grad():  # row a goes through agent a's own weights
+        alone = [agent.q(torch.as_tensor(obs))[a] for a in range(4)]
+    assert np.allclose(controller.q_values(obs), np.stack(alone), atol=1e-6)
+    other = make_env(net="arterial3", demand="P1", horizon=60)
+    forced = make_controller("dqn", checkpoint=str(tmp_path / "m.pt"), force=True)
+    with pytest.raises(ControllerError, match="one network per agent for 4 agents; this env has 3"):
+        forced.check(other)
 
 
 def test_shared_dqn_holds_every_agents_transitions(tmp_path):

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from marl_tsc.controllers.base import Controller, ControllerError
-from marl_tsc.dqn import QNetwork, select_actions
+from marl_tsc.dqn import QNetwork, q_rows, select_actions
 from marl_tsc.files import file_digest
 from marl_tsc.learner import load_checkpoint, model_identity, trained_env_options, trained_run
 from marl_tsc.scenario import Scenario
@@ -55,7 +55,10 @@ class DQNController(Controller):
         self.checkpoint = Path(checkpoint)
         self.obs_scale = float(config.get("obs_scale", 1.0))
         self.obs_dim, self.n_actions = shape["obs_dim"], shape["n_actions"]
-        self.q = QNetwork(self.obs_dim, self.n_actions, tuple(config["hidden"]), config.get("dueling", False))
+        self.n_agents = shape["n_agents"] if config.get("independent", False) else None  # per-agent nets
+        self.q = QNetwork(
+            self.obs_dim, self.n_actions, tuple(config["hidden"]), config.get("dueling", False), self.n_agents
+        )
         self.q.load_state_dict(state["q"])
         self.q.eval()
         self.epsilon = epsilon
@@ -78,6 +81,7 @@ class DQNController(Controller):
         controller.obs_scale = float(obs_scale)
         controller.obs_dim = getattr(q, "obs_dim", linears[0].in_features)
         controller.n_actions = getattr(q, "n_actions", linears[-1].out_features)
+        controller.n_agents = getattr(q, "n_agents", None)
         controller.q, controller.epsilon = q, epsilon
         controller.trained_options, controller.trained_on, controller.force = {}, None, False
         controller.model_id, controller.max_green = "", None
@@ -117,6 +121,11 @@ class DQNController(Controller):
                 f"checkpoint {self.checkpoint} expects observations of {self.obs_dim} values and "
                 f"{self.n_actions} actions; this env has {obs_dim} and {n_actions}"
             )
+        if self.n_agents is not None and len(env.possible_agents) != self.n_agents:
+            raise ControllerError(
+                f"checkpoint {self.checkpoint} holds one network per agent for {self.n_agents} "
+                f"agents; this env has {len(env.possible_agents)}"
+            )
 
     def reset(self, env: Any, seed: int) -> None:
         super().reset(env, seed)
@@ -124,6 +133,13 @@ class DQNController(Controller):
 
     def act(self, observations: dict[str, np.ndarray], infos: dict[str, dict]) -> dict[str, int]:
         agents = list(observations)
+        if self.n_agents is not None:  # one network per agent: rows in the env's agent order
+            agents = [a for a in self.env.possible_agents if a in observations]
+            if len(agents) != self.n_agents:
+                raise ControllerError(
+                    f"checkpoint {self.checkpoint} has one network per agent and needs all "
+                    f"{self.n_agents} agents' observations; got {len(agents)}"
+                )
         obs = np.stack([observations[a] for a in agents]).astype(np.float32)
         mask = np.stack([infos[a]["action_mask"] for a in agents])
         if self.max_green is not None:
@@ -145,6 +161,7 @@ class DQNController(Controller):
         return mask
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
-        """Q-values for a batch of observations (n, obs_dim) -> (n, n_actions)."""
+        """Q-values for a batch of observations (n, obs_dim) -> (n, n_actions) (a per-agent
+        model: rows in the env's agent order)."""
         with torch.no_grad():
-            return self.q(torch.as_tensor(obs * self.obs_scale, dtype=torch.float32)).numpy()
+            return q_rows(self.q, torch.as_tensor(obs * self.obs_scale, dtype=torch.float32)).numpy()
