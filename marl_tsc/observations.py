@@ -221,6 +221,41 @@ class QueueMovingWaitAndPhaseObservation(QueueMovingAndPhaseObservation):
         return np.concatenate([base[:, :lanes], wait, base[:, lanes:]], axis=1)
 
 
+@register_observation("queue_moving_out_phase")
+class QueueMovingOutAndPhaseObservation(QueueMovingAndPhaseObservation):
+    """``queue_moving_phase`` with the halting vehicles on each outgoing lane.
+
+    ## Description
+    After the halting and moving vehicles per incoming lane, the halting vehicles on each lane
+    the junction's links lead to (its outgoing lanes, sorted; :attr:`AgentLayout.out_index`): a
+    queue standing beyond the light, where a green would send vehicles into a full road. This is
+    what max-pressure weighs against the incoming queue, and what the ``pressure`` reward
+    subtracts. Then the phase and its time in green, as in ``queue_moving_phase``.
+
+    ## Observation Space
+    ``Box(0, inf, shape=(2 * max_lanes + max_out + max_actions + 1,), float32)``; ``max_out``:
+    the most outgoing lanes of any agent (zero padding).
+
+    | index                             | meaning                                   | unit     |
+    |-----------------------------------|-------------------------------------------|----------|
+    | 0 .. max_lanes-1                  | halting vehicles per incoming lane        | vehicles |
+    | max_lanes .. 2*max_lanes-1        | moving vehicles per incoming lane         | vehicles |
+    | 2*max_lanes .. +max_out-1         | halting vehicles per outgoing lane        | vehicles |
+    | then max_actions entries          | 1 for the current phase, else 0           | -        |
+    | last                              | time in the current green / 60            | minutes  |
+    """
+
+    def space(self) -> spaces.Box:
+        width = 2 * self.layout.max_lanes + self.layout.out_index.shape[1] + self.layout.max_actions + 1
+        return spaces.Box(0.0, np.inf, shape=(width,), dtype=np.float32)
+
+    def __call__(self, state: TrafficState) -> np.ndarray:
+        base = super().__call__(state)
+        lanes = 2 * self.layout.max_lanes
+        out = state.outgoing_halting.astype(np.float32)
+        return np.concatenate([base[:, :lanes], out, base[:, lanes:]], axis=1)
+
+
 def junction_ids(layout: AgentLayout) -> np.ndarray:
     """One-hot agent indices, shape (n_agents, n_agents), float32: row a is 1 at column a."""
     return np.eye(len(layout.agents), dtype=np.float32)

@@ -73,25 +73,32 @@ def test_junction_id_option_appends_the_agents_one_hot_to_any_observation(make_e
         make_env(net="grid2x2", demand="P1", junction_id="yes")
 
 
-def test_pressure_reward_is_outgoing_minus_incoming_halting(make_env):
-    env = make_env(net="arterial3", demand="P1", horizon=400, reward="pressure")
+def test_pressure_reward_and_outgoing_observation_read_the_outgoing_lanes(make_env):
+    env = make_env(
+        net="arterial3", demand="P1", horizon=400, reward="pressure", observation="queue_moving_out_phase"
+    )
+    lanes, out = env.layout.max_lanes, env.layout.out_index.shape[1]
+    assert env.observation_space(env.possible_agents[1]).shape == (
+        2 * lanes + out + env.layout.max_actions + 1,
+    )
     env.reset(seed=1)
     api, seen = env.simulation.api, 0
     junctions = env.network.junctions
 
     def halting(lanes):
-        return sum(api.lane.getLastStepHaltingNumber(lane) for lane in lanes)
+        return [api.lane.getLastStepHaltingNumber(lane) for lane in lanes]
 
     while env.agents:
-        # the middle light holds one phase: its other approaches queue back onto its neighbours' exits
-        _, rewards, *_ = env.step({a: 0 for a in env.agents})
+        # every light holds one phase: the other approaches queue back onto the neighbours' exits
+        obs, rewards, *_ = env.step({a: 0 for a in env.agents})
         if not env.agents:
             break
         for agent in env.possible_agents:
-            incoming = halting(junctions[agent].incoming_lanes)
             outgoing = halting(junctions[agent].outgoing_lanes)
-            assert rewards[agent] == outgoing - incoming
-            seen += outgoing > 0
+            assert rewards[agent] == sum(outgoing) - sum(halting(junctions[agent].incoming_lanes))
+            shown = obs[agent][2 * lanes : 2 * lanes + out]
+            assert shown.tolist() == outgoing + [0.0] * (out - len(outgoing))
+            seen += sum(outgoing) > 0
     assert seen > 3, "some outgoing lane must hold a queue for the test to mean anything"
 
 

@@ -1,0 +1,119 @@
+"""Learner variants side by side: benchmark output folders of one protocol, one row per variant
+and scenario (docs/ablation.md, "City learner").
+
+    python experiments/compare_learners.py base=results/resco_fresh \
+        pressure=results/abl_resco_unblock_pressure --out results/compare_learners.md
+
+Each ``NAME=FOLDER`` is a ``python -m marl_tsc.benchmark`` output. Per variant, scenario and
+training seed it reads the model selection's validation delays (``models/sN/training.csv``,
+column ``validation_delay``, s/veh) and the evaluation episodes (``eval/episodes.csv``). Columns:
+
+- selected validation delay: the lowest validation check of each seed (the model selection
+  keeps it), mean ± std over seeds, and the worst seed: what a variant is chosen on;
+- gridlocked checks: validation checks above 100 s/veh, over all seeds;
+- best episode: the lowest training episode's delay (RESCO's number), mean over seeds;
+- eval delay: the mean over the evaluation runs, mean over seeds (the benchmark's number);
+- paired vs the first variant: per seed, the mean over evaluation seeds of (this variant's
+  delay - the first variant's delay on the same seed), 95% CI; reported, never chosen on.
+  The first variant is the reference; only seeds and evaluation seeds both folders have count.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from marl_tsc.files import write_text  # noqa: E402
+from marl_tsc.stats import describe  # noqa: E402
+
+GRIDLOCK_DELAY = 100.0
+"""s/veh: a validation check above this counts as gridlocked (docs/ablation.md, "City learner")"""
+
+
+def read_rows(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def seeds_of(folder: Path, scenario: str) -> dict[int, dict]:
+    """training seed -> {"validation": [...], "best_episode": float, "eval": {eval seed: delay}}."""
+    out: dict[int, dict] = {}
+    episodes = read_rows(folder / scenario / "eval" / "episodes.csv")
+    for model in sorted((folder / scenario / "models").glob("s*")):
+        seed = int(model.name[1:])
+        log = read_rows(model / "training.csv")
+        checks = [float(r["validation_delay"]) for r in log if r.get("validation_delay")]
+        runs = {int(r["seed"]): float(r["delay"]) for r in episodes if r["controller"] == f"dqn_s{seed}"}
+        if checks and runs:
+            best = min(float(r["delay"]) for r in log)
+            out[seed] = {"validation": checks, "best_episode": best, "eval": runs}
+    return out
+
+
+def compare(variants: list[tuple[str, Path]]) -> str:
+    scenarios = sorted(
+        {p.parent.parent.name for _, folder in variants for p in folder.glob("*/eval/episodes.csv")}
+    )
+    lines = [
+        "| variant | city | seeds | selected validation delay | worst seed | gridlocked checks "
+        "| best episode | eval delay | paired vs first, per seed |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for scenario in scenarios:
+        reference = None
+        for name, folder in variants:
+            if not (folder / scenario / "eval" / "episodes.csv").is_file():
+                continue
+            seeds = seeds_of(folder, scenario)
+            if not seeds:
+                continue
+            reference = reference or seeds
+            selected = [min(s["validation"]) for s in seeds.values()]
+            checks = [c for s in seeds.values() for c in s["validation"]]
+            locked = sum(c > GRIDLOCK_DELAY for c in checks)
+            spread = f" ± {np.std(selected, ddof=1):.1f}" if len(selected) > 1 else ""
+            diffs = []
+            for seed, s in sorted(seeds.items()):
+                if seeds is reference or seed not in reference:
+                    continue
+                common = sorted(set(s["eval"]) & set(reference[seed]["eval"]))
+                d = describe([s["eval"][k] - reference[seed]["eval"][k] for k in common])
+                diffs.append(f"s{seed} {d['mean']:+.1f} [{d['ci95_low']:+.1f}, {d['ci95_high']:+.1f}]")
+            lines.append(
+                f"| {name} | {scenario} | {len(seeds)} | {np.mean(selected):.1f}{spread} | "
+                f"{max(selected):.1f} | {locked}/{len(checks)} | "
+                f"{np.mean([s['best_episode'] for s in seeds.values()]):.1f} | "
+                f"{np.mean([np.mean(list(s['eval'].values())) for s in seeds.values()]):.1f} | "
+                f"{'; '.join(diffs) or 'reference'} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("variants", nargs="+", help="NAME=FOLDER, the first one the reference")
+    parser.add_argument("--out", type=Path, default=Path("results/compare_learners.md"))
+    args = parser.parse_args(argv)
+    variants = []
+    for item in args.variants:
+        name, sep, folder = item.partition("=")
+        if not sep or not Path(folder).is_dir():
+            parser.error(f"expected NAME=FOLDER with an existing benchmark output folder, got {item!r}")
+        variants.append((name, Path(folder)))
+    text = compare(variants)
+    write_text(args.out, text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
