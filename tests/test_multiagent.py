@@ -9,7 +9,7 @@ from pettingzoo.test import parallel_api_test
 
 from marl_tsc import run as run_cli
 from marl_tsc.controllers import ControllerError, make_controller
-from marl_tsc.dqn import DQNConfig
+from marl_tsc.dqn import AgentLinear, DQNConfig
 from marl_tsc.episode import run_episode
 from marl_tsc.scenario import resolve
 from marl_tsc.topology import read_network
@@ -103,17 +103,7 @@ def test_pressure_reward_and_outgoing_observation_read_the_outgoing_lanes(make_e
 
 
 def test_independent_dqn_trains_one_network_per_agent_and_evaluates(tmp_path, make_env):
-    agent = train(
-        TrainConfig(
-            net="grid2x2",
-            demand="P1",
-            episodes=1,
-            seed=0,
-            env_options={"horizon": 200},
-            dqn=DQNConfig(batch_size=8, buffer_size=400, independent=True),
-            checkpoint=tmp_path / "m.pt",
-        )
-    )
+    agent = _train_grid2x2(tmp_path, 200, independent=True)
     assert agent.updates > 0
     first = agent.q.net[0].weight
     assert first.shape == (4, 12, 64)  # (agents, obs_dim, hidden)
@@ -122,27 +112,38 @@ def test_independent_dqn_trains_one_network_per_agent_and_evaluates(tmp_path, ma
     metrics = run_episode(env, controller, seed=5)
     assert metrics["seconds"] == 200
     obs = np.random.default_rng(0).random((4, 12)).astype(np.float32) * 5
-    with torch.no_grad():  # row a goes through agent a's own weights
-        alone = [agent.q(torch.as_tensor(obs))[a] for a in range(4)]
-    assert np.allclose(controller.q_values(obs), np.stack(alone), atol=1e-6)
+    alone = []
+    with torch.no_grad():  # row a through agent a's own weights, one layer at a time
+        for a in range(4):
+            x = torch.as_tensor(obs[a])
+            for layer in agent.q.net:
+                x = x @ layer.weight[a] + layer.bias[a] if isinstance(layer, AgentLinear) else layer(x)
+            alone.append(x.numpy())
+    assert np.allclose(controller.q_values(obs), np.stack(alone), atol=1e-5)
     other = make_env(net="arterial3", demand="P1", horizon=60)
     forced = make_controller("dqn", checkpoint=str(tmp_path / "m.pt"), force=True)
     with pytest.raises(ControllerError, match="one network per agent for 4 agents; this env has 3"):
         forced.check(other)
 
 
-def test_shared_dqn_holds_every_agents_transitions(tmp_path):
-    agent = train(
+def _train_grid2x2(tmp_path, horizon, **dqn):
+    """One short training episode on grid2x2 (P1), checkpoint ``tmp_path / "m.pt"``."""
+    config = DQNConfig(batch_size=8, buffer_size=400, **dqn)
+    return train(
         TrainConfig(
             net="grid2x2",
             demand="P1",
             episodes=1,
             seed=0,
-            env_options={"horizon": 120},
-            dqn=DQNConfig(batch_size=8, buffer_size=400),
+            env_options={"horizon": horizon},
+            dqn=config,
             checkpoint=tmp_path / "m.pt",
         )
     )
+
+
+def test_shared_dqn_holds_every_agents_transitions(tmp_path):
+    agent = _train_grid2x2(tmp_path, 120)
     assert agent.n_agents == 4
     stored = len(agent.buffer)
     assert stored == 4 * agent.decisions
