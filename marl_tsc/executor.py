@@ -18,12 +18,15 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import re
 import socket
+import traceback
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol
 
 BACKENDS = ("local", "ray")
@@ -59,7 +62,25 @@ def default_workers() -> int:
 
 
 def _error(err: BaseException) -> str:
-    return f"{type(err).__name__}: {err}"
+    """``"Type: message (raised at file.py:line in function)"``: where it was raised, so that an
+    unexpected error from a worker (an IndexError deep in a library) can be found. A worker
+    process's error carries its traceback as text (``__cause__``, concurrent.futures)."""
+    where = _raised_at(err)
+    return f"{type(err).__name__}: {err}" + (f" (raised at {where})" if where else "")
+
+
+def _raised_at(err: BaseException) -> str | None:
+    frames = traceback.extract_tb(err.__traceback__)
+    remote = getattr(err.__cause__, "tb", None)  # concurrent.futures' _RemoteTraceback
+    if isinstance(remote, str):
+        found = re.findall(r'File "([^"]+)", line (\d+), in (\S+)', remote)
+        if found:
+            path, line, name = found[-1]
+            return f"{Path(path).name}:{line} in {name}"
+    if frames:
+        last = frames[-1]
+        return f"{Path(last.filename).name}:{last.lineno} in {last.name}"
+    return None
 
 
 def check_count(name: str, value: Any, low: int) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import re
 import sys
 import time
 from pathlib import Path
@@ -55,7 +56,11 @@ def test_local_pool_retries_then_reports_failures(tmp_path, workers):
     assert sorted(outcomes) == ["a", "b", "c"]  # nothing dropped
     assert (outcomes["a"].result, outcomes["a"].attempts) == (0, 1)
     assert (outcomes["b"].result, outcomes["b"].attempts) == (1, 2)
-    assert outcomes["c"].error == "RuntimeError: failure 2" and outcomes["c"].attempts == 2
+    # the message, and where it was raised (the worker's frame, also across processes)
+    assert re.fullmatch(
+        r"RuntimeError: failure 2 \(raised at test_executor\.py:\d+ in flaky\)", outcomes["c"].error
+    )
+    assert outcomes["c"].attempts == 2
 
 
 def test_unknown_backend_and_misplaced_address():

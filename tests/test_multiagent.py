@@ -11,6 +11,7 @@ from marl_tsc import run as run_cli
 from marl_tsc.controllers import ControllerError, make_controller
 from marl_tsc.dqn import AgentLinear, DQNConfig
 from marl_tsc.episode import run_episode
+from marl_tsc.evaluation import validate
 from marl_tsc.scenario import resolve
 from marl_tsc.topology import read_network
 from marl_tsc.training import TrainConfig, train
@@ -103,8 +104,9 @@ def test_pressure_reward_and_outgoing_observation_read_the_outgoing_lanes(make_e
 
 
 def test_independent_dqn_trains_one_network_per_agent_and_evaluates(tmp_path, make_env):
-    agent = _train_grid2x2(tmp_path, 200, independent=True)
+    agent = _train_grid2x2(tmp_path, 200, validate_every=1, independent=True)
     assert agent.updates > 0
+    assert isinstance(agent.log[0]["validation_queue"], float)  # validated with the per-agent nets
     first = agent.q.net[0].weight
     assert first.shape == (4, 12, 64)  # (agents, obs_dim, hidden)
     controller = make_controller("dqn", checkpoint=str(tmp_path / "m.pt"))
@@ -126,8 +128,9 @@ def test_independent_dqn_trains_one_network_per_agent_and_evaluates(tmp_path, ma
         forced.check(other)
 
 
-def _train_grid2x2(tmp_path, horizon, **dqn):
-    """One short training episode on grid2x2 (P1), checkpoint ``tmp_path / "m.pt"``."""
+def _train_grid2x2(tmp_path, horizon, validate_every=0, **dqn):
+    """One short training episode on grid2x2 (P1), checkpoint ``tmp_path / "m.pt"``; with
+    ``validate_every`` 1, one validation run after it (model selection)."""
     config = DQNConfig(batch_size=8, buffer_size=400, **dqn)
     return train(
         TrainConfig(
@@ -138,7 +141,10 @@ def _train_grid2x2(tmp_path, horizon, **dqn):
             env_options={"horizon": horizon},
             dqn=config,
             checkpoint=tmp_path / "m.pt",
-        )
+            validate_every=validate_every,
+            validation_runs=1,
+        ),
+        validate if validate_every else None,
     )
 
 

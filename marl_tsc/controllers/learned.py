@@ -79,8 +79,8 @@ class DQNController(Controller):
         controller = cls.__new__(cls)
         controller.checkpoint = Path("<in memory>")
         controller.obs_scale = float(obs_scale)
-        controller.obs_dim = getattr(q, "obs_dim", linears[0].in_features)
-        controller.n_actions = getattr(q, "n_actions", linears[-1].out_features)
+        controller.obs_dim = q.obs_dim if hasattr(q, "obs_dim") else linears[0].in_features
+        controller.n_actions = q.n_actions if hasattr(q, "n_actions") else linears[-1].out_features
         controller.n_agents = getattr(q, "n_agents", None)
         controller.q, controller.epsilon = q, epsilon
         controller.trained_options, controller.trained_on, controller.force = {}, None, False
