@@ -15,7 +15,13 @@ column ``validation_delay``, s/veh) and the evaluation episodes (``eval/episodes
 - eval delay: the mean over the evaluation runs, mean over seeds (the benchmark's number);
 - paired vs the first variant: per seed, the mean over evaluation seeds of (this variant's
   delay - the first variant's delay on the same seed), 95% CI; reported, never chosen on.
-  The first variant is the reference; only seeds and evaluation seeds both folders have count.
+  The first variant is the reference; only seeds and evaluation seeds both folders have count;
+- below the best baseline: the reference folder's baseline with the lowest ``delay_eval`` (its
+  ``summary.csv``; tuned there when that run tuned), and on how many seeds this variant is below
+  it with a paired 95% CI under 0 (same evaluation seeds).
+
+A name may be given twice (``base=results/resco_fresh base=results/resco_i21_fresh``): for each
+scenario the first folder that has it is that name's.
 """
 
 from __future__ import annotations
@@ -57,41 +63,67 @@ def seeds_of(folder: Path, scenario: str) -> dict[int, dict]:
     return out
 
 
+def best_baseline(folder: Path, scenario: str) -> tuple[str, dict[int, float]] | None:
+    """(name, evaluation seed -> delay) of the baseline with the lowest delay_eval in
+    ``folder/summary.csv`` for ``scenario``; None without baselines."""
+    rows = [
+        r
+        for r in read_rows(folder / "summary.csv")
+        if r["scenario"] == scenario and r["controller"] != "dqn" and r["delay_eval"]
+    ]
+    if not rows:
+        return None
+    name = min(rows, key=lambda r: float(r["delay_eval"]))["controller"]
+    episodes = read_rows(folder / scenario / "eval" / "episodes.csv")
+    return name, {int(r["seed"]): float(r["delay"]) for r in episodes if r["controller"] == name}
+
+
+def paired_text(ours: dict[int, float], theirs: dict[int, float]) -> tuple[str, bool]:
+    """'+1.2 [-0.3, +2.7]' of ours - theirs on common seeds, and whether the CI is below 0."""
+    common = sorted(set(ours) & set(theirs))
+    d = describe([ours[k] - theirs[k] for k in common])
+    return f"{d['mean']:+.1f} [{d['ci95_low']:+.1f}, {d['ci95_high']:+.1f}]", d["ci95_high"] < 0
+
+
 def compare(variants: list[tuple[str, Path]]) -> str:
     scenarios = sorted(
         {p.parent.parent.name for _, folder in variants for p in folder.glob("*/eval/episodes.csv")}
     )
     lines = [
         "| variant | city | seeds | selected validation delay | worst seed | gridlocked checks "
-        "| best episode | eval delay | paired vs first, per seed |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| best episode | eval delay | paired vs first, per seed | below best baseline |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for scenario in scenarios:
-        reference = None
+        reference, baseline, named = None, None, set()
         for name, folder in variants:
-            if not (folder / scenario / "eval" / "episodes.csv").is_file():
+            if name in named or not (folder / scenario / "eval" / "episodes.csv").is_file():
                 continue
             seeds = seeds_of(folder, scenario)
             if not seeds:
                 continue
-            reference = reference or seeds
+            named.add(name)
+            if reference is None:
+                reference, baseline = seeds, best_baseline(folder, scenario)
             selected = [min(s["validation"]) for s in seeds.values()]
             checks = [c for s in seeds.values() for c in s["validation"]]
             locked = sum(c > GRIDLOCK_DELAY for c in checks)
             spread = f" ± {np.std(selected, ddof=1):.1f}" if len(selected) > 1 else ""
-            diffs = []
-            for seed, s in sorted(seeds.items()):
-                if seeds is reference or seed not in reference:
-                    continue
-                common = sorted(set(s["eval"]) & set(reference[seed]["eval"]))
-                d = describe([s["eval"][k] - reference[seed]["eval"][k] for k in common])
-                diffs.append(f"s{seed} {d['mean']:+.1f} [{d['ci95_low']:+.1f}, {d['ci95_high']:+.1f}]")
+            diffs = [
+                f"s{seed} {paired_text(s['eval'], reference[seed]['eval'])[0]}"
+                for seed, s in sorted(seeds.items())
+                if seeds is not reference and seed in reference
+            ]
+            below = "-"
+            if baseline is not None:
+                wins = sum(paired_text(s["eval"], baseline[1])[1] for s in seeds.values())
+                below = f"{wins}/{len(seeds)} ({baseline[0]} {np.mean(list(baseline[1].values())):.1f})"
             lines.append(
                 f"| {name} | {scenario} | {len(seeds)} | {np.mean(selected):.1f}{spread} | "
                 f"{max(selected):.1f} | {locked}/{len(checks)} | "
                 f"{np.mean([s['best_episode'] for s in seeds.values()]):.1f} | "
                 f"{np.mean([np.mean(list(s['eval'].values())) for s in seeds.values()]):.1f} | "
-                f"{'; '.join(diffs) or 'reference'} |"
+                f"{'; '.join(diffs) or 'reference'} | {below} |"
             )
     return "\n".join(lines) + "\n"
 

@@ -6,6 +6,8 @@ import csv
 import json
 import math
 import re
+import subprocess
+import sys
 
 import pytest
 
@@ -13,7 +15,7 @@ from marl_tsc.benchmark import BASELINES, RESCO_PUBLISHED, SUMMARY_COLUMNS, main
 from marl_tsc.files import package_data, read_toml
 from marl_tsc.presets import load_preset
 from marl_tsc.tuning import CITY_GRIDS, configurations
-from tests.conftest import SINGLE
+from tests.conftest import ROOT, SINGLE
 
 
 @pytest.fixture(scope="module")
@@ -184,3 +186,26 @@ def test_the_report_sets_published_numbers_and_the_programs_calibration_beside_o
     lowest = min(float(e["delay"]) for e in episodes if e["controller"] == "fixed")
     assert f"at their lowest of 2 evaluation runs here: {lowest:.1f} s/veh" in report
     assert "against RESCO's FIXED (its fixed-time baseline) 2.0" in report
+
+
+def test_compare_learners_reads_benchmark_folders(benchmark_run, tmp_path):
+    script = ROOT / "experiments" / "compare_learners.py"
+    out = tmp_path / "compare.md"
+    done = subprocess.run(
+        [sys.executable, str(script), f"base={benchmark_run}", f"again={benchmark_run}", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    rows = [
+        line
+        for line in out.read_text().splitlines()
+        if line.startswith("| base") or line.startswith("| again")
+    ]
+    assert len(rows) == 2 and "| tiny | 2 |" in rows[0]
+    assert "reference" in rows[0]
+    assert "s0 +0.0 [+0.0, +0.0]; s1 +0.0 [+0.0, +0.0]" in rows[1]  # a folder against itself
+    summary = {r["controller"]: r for r in _csv(benchmark_run / "summary.csv") if r["controller"] != "dqn"}
+    best = min(summary, key=lambda name: float(summary[name]["delay_eval"]))
+    assert f"/2 ({best} " in rows[0]
