@@ -60,6 +60,7 @@ def measure(task: dict) -> dict:
         dqn=replace(spec.dqn),
         actors=task["actors"],
         overlap_learning=task.get("overlap", False),
+        fresh_episodes=False,  # K = 0 in this process, as the rows of docs/BENCHMARKS.md were timed
     )
     start = time.perf_counter()
     agent = training.train(config)

@@ -7,9 +7,9 @@ again in one libsumo process gives one of two trip records from the second or th
 while every fresh process gives the first. So an evaluation episode's numbers depended on which
 episodes happened to share its worker. :func:`in_fresh_simulator` removes that dependence; every
 evaluation episode (:func:`marl_tsc.evaluation.episode_task`) and every validation episode of
-model selection (:func:`marl_tsc.evaluation.validate`) runs through it. Training episodes do
-not (the learner steps its env in its own process): a training run repeats exactly when run the
-same way, but on such a scenario a resumed training may differ from an uninterrupted one.
+model selection (:func:`marl_tsc.evaluation.validate`) runs through it. Training episodes,
+which the learner steps, get the same from :mod:`marl_tsc.rollouts` (a new actor process per
+episode, ``TrainConfig.fresh_episodes``), so a training repeats exactly too, resumed or not.
 
 How: on Linux, a process whose libsumo never started a simulation (:func:`marl_tsc.sim.libsumo_starts`
 is 0) forks a child for the call: the child starts its simulation as a fresh process would (the

@@ -5,14 +5,28 @@ The trainer (:func:`marl_tsc.training.train`) drives K environments through one 
 ``env.reset`` / ``env.step`` return). Sending to every actor before waiting on any lets K
 simulations run at once while the learner does one batched forward pass for all K x N agents.
 
-| class          | where the simulation runs                          | made by ``make_envs``   |
-|----------------|----------------------------------------------------|-------------------------|
-| :class:`InlineEnv` | this process (the default, ``actors=0``)       | ``actors=0``            |
-| :class:`ProcessEnv`| a spawned actor process, one per env           | ``actors=K, backend="local"`` |
-| :class:`RayEnv`    | a Ray actor (``num_cpus=1``), one per env      | ``actors=K, backend="ray"``   |
+| class | where the simulation runs | made by ``make_envs`` |
+|---|---|---|
+| :class:`ProcessEnv`, fresh | a new process per episode (fork server) | ``fresh=True`` (training default) |
+| :class:`InlineEnv` | this process | ``actors=0, fresh=False`` |
+| :class:`ProcessEnv` | a spawned actor process, one per env | ``actors=K, fresh=False`` |
+| :class:`RayEnv` | a Ray actor (``num_cpus=1``), one per env | ``actors=K, backend="ray"`` |
 
 Every actor holds one libsumo simulation (one per process, as libsumo requires). Weights never
 travel: actions are chosen by the learner, so every actor always acts with the current network.
+
+Why fresh processes: libsumo does not always repeat a simulation it has run before in the same
+process. On cologne1, the same scenario with the same ``--seed`` started again and again in one
+process gives, from the second or third run on, one of two trip records, and which one differs
+from process to process (``experiments/libsumo_repeatability.py``; a fresh process always gives
+the first). A trainer that ran its episodes one after another in one process therefore did not
+repeat itself: two trainings of cologne1 with one seed, in one process or in two, parted from
+their second episode on. With ``fresh=True`` every episode simulates in a process that never
+simulated before, forked from a fork server that never simulates (about 0.05 s to start an
+episode's process, and a pipe round trip of about 0.4 ms per decision step: 0.2 s on a 1.4-s
+cologne1 episode), so one seed gives one training wherever and however often it runs (as
+:mod:`marl_tsc.isolation` does for evaluation episodes).
+
 After each ``wait()``, ``sumo_seconds`` is the env's
 :attr:`~marl_tsc.env.TrafficSignalEnv.sumo_seconds` (wall seconds inside SUMO's step: a profile
 that travels beside the results, never in them, so identical runs return identical results).
@@ -22,6 +36,7 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing
+import sys
 from typing import Any
 
 from marl_tsc.env import TrafficSignalEnv
@@ -81,18 +96,54 @@ def _serve(conn: Any, env_kwargs: dict[str, Any]) -> None:
         conn.close()
 
 
-class ProcessEnv:
-    """An env in a spawned actor process, driven over a pipe."""
+def fresh_context() -> Any:
+    """The multiprocessing context whose processes start where libsumo never simulated: on
+    Linux and macOS forked by the fork server (a process that never simulates), elsewhere
+    spawned.
 
-    def __init__(self, env_kwargs: dict[str, Any]) -> None:
-        context = multiprocessing.get_context("spawn")
-        self._conn, child = context.Pipe()
-        self._process = context.Process(target=_serve, args=(child, env_kwargs), daemon=True)
+    Every child re-runs the program's main module, as multiprocessing does; that costs the
+    main module's imports (torch alone about 0.9 s) unless the fork server holds them, so it
+    imports marl_tsc's env, libsumo, torch and the main module when run with ``-m``."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    preload = ["marl_tsc.rollouts", "libsumo", "torch", *_main_module_name()]
+    context.set_forkserver_preload(preload)  # no effect once the fork server runs
+    return context
+
+
+def _main_module_name() -> list[str]:
+    """The module this program runs as ``python -m NAME``, if any (not ``pkg.__main__``,
+    which multiprocessing's children do not re-run)."""
+    main = sys.modules.get("__main__")
+    name = getattr(getattr(main, "__spec__", None), "name", None)
+    return [name] if name and name != "__main__" and not name.endswith(".__main__") else []
+
+
+class ProcessEnv:
+    """An env in an actor process, driven over a pipe. ``fresh``: a new actor process for
+    every episode, from :func:`fresh_context`, so that every episode simulates where libsumo
+    never ran (the module docstring says why); otherwise one spawned actor for every episode."""
+
+    def __init__(self, env_kwargs: dict[str, Any], fresh: bool = False) -> None:
+        self._env_kwargs = env_kwargs
+        self._fresh = fresh
+        self._context = fresh_context() if fresh else multiprocessing.get_context("spawn")
+        self._episodes = 0
+        self.sumo_seconds = 0.0
+        self._start()
+
+    def _start(self) -> None:
+        self._conn, child = self._context.Pipe()
+        self._process = self._context.Process(target=_serve, args=(child, self._env_kwargs), daemon=True)
         self._process.start()
         child.close()
-        self.sumo_seconds = 0.0
 
     def reset_async(self, seed: int) -> None:
+        if self._fresh and self._episodes:
+            self.close()
+            self._start()
+        self._episodes += 1
         self._conn.send(("reset", seed))
 
     def step_async(self, actions: dict[str, int]) -> None:
@@ -160,15 +211,21 @@ class RayEnv:
 
 
 def make_envs(
-    env_kwargs: dict[str, Any], actors: int = 0, backend: str = "local", address: str | None = None
+    env_kwargs: dict[str, Any],
+    actors: int = 0,
+    backend: str = "local",
+    address: str | None = None,
+    fresh: bool = False,
 ) -> list[Any]:
-    """``actors=0``: one :class:`InlineEnv`; ``actors=K``: K actor envs on ``backend``."""
+    """``actors=0``: one env, in this process (:class:`InlineEnv`) or, with ``fresh``, in a
+    new process every episode; ``actors=K``: K actor envs on ``backend``, each a new process
+    every episode with ``fresh`` and ``backend="local"`` (Ray actors live for every episode)."""
     if not isinstance(actors, int) or isinstance(actors, bool) or actors < 0:
         raise ValueError(f"actors must be an int >= 0, got {actors!r}")
     if actors == 0:
-        return [InlineEnv(env_kwargs)]
+        return [ProcessEnv(env_kwargs, fresh=True) if fresh else InlineEnv(env_kwargs)]
     if backend == "local":
-        return [ProcessEnv(env_kwargs) for _ in range(actors)]
+        return [ProcessEnv(env_kwargs, fresh) for _ in range(actors)]
     if backend == "ray":
         ray = init_ray(address, actors + 1)
         return [RayEnv(env_kwargs, ray) for _ in range(actors)]

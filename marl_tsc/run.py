@@ -148,7 +148,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--preset", default="robust", help="preset name or .toml path (default robust)")
     add_arguments(parser)
     parser.add_argument(
-        "--actors", type=int, default=0, help="training env processes (default 0: in this process)"
+        "--actors",
+        type=int,
+        default=0,
+        help="training env processes (default 0: one env, in a new process every episode)",
     )
     parser.add_argument("--horizon", type=int, default=None, help="episode length in s (default: preset's)")
     parser.add_argument("--observation", default=None, help="observation name (default: preset's)")

@@ -51,9 +51,16 @@ class TrainConfig:
         tensorboard: folder for TensorBoard scalars (queue, wait, return, loss, epsilon, SUMO
             seconds per wall second) and the resolved config; None: none written.
         progress: show a progress bar of episodes (``progress_position`` stacks several).
-        actors: 0 runs the simulation in this process; K > 0 runs K envs in actor processes
+        actors: 0 runs one env (see ``fresh_episodes`` for where); K > 0 runs K envs in actor processes
             (:mod:`marl_tsc.rollouts`) on ``backend`` (``"local"`` or ``"ray"``, joining
             ``address``), stepped in lockstep with one batched forward pass.
+        fresh_episodes: every episode simulates in a process that never simulated before
+            (a new actor process per episode, :mod:`marl_tsc.rollouts`), so one seed gives one
+            training wherever it runs: libsumo does not always repeat a simulation in a process
+            that has simulated (on cologne1, two trainings with one seed parted from their
+            second episode). False: the simulation runs in this process (``actors=0``) or in
+            long-lived actors, a little faster. Ray actors (``backend="ray"``) are long-lived
+            either way.
         validate_every: every this many episodes (and after the last), run the greedy policy
             on ``validation_runs`` validation seeds (:func:`marl_tsc.seeds.validation_seed`,
             disjoint from evaluation seeds) and keep the model with the lowest mean
@@ -85,6 +92,7 @@ class TrainConfig:
     validation_runs: int = 5
     validation_metric: str = "avg_queue"
     overlap_learning: bool = False
+    fresh_episodes: bool = True
 
     @property
     def validation_column(self) -> str:
@@ -170,7 +178,7 @@ def train(
         if on_episode is not None:
             on_episode(row)
 
-    envs = make_envs(env_kwargs, config.actors, config.backend, config.address)
+    envs = make_envs(env_kwargs, config.actors, config.backend, config.address, config.fresh_episodes)
     try:
         run_training(envs, agents, learner, config, finished)
     finally:

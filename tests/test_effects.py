@@ -175,7 +175,13 @@ def test_each_use_draws_seeds_from_its_own_range(monkeypatch, tmp_path):
     )
     dqn = DQNConfig(batch_size=8, buffer_size=64)
     config = TrainConfig(
-        episodes=2, seed=3, env_options={"horizon": 60}, dqn=dqn, validate_every=1, validation_runs=2
+        episodes=2,
+        seed=3,
+        env_options={"horizon": 60},
+        dqn=dqn,
+        validate_every=1,
+        validation_runs=2,
+        fresh_episodes=False,  # training episodes here too (rollouts: fresh episodes)
     )
     train(config, validate)
     evaluate("single", ["P1"], ["lqf"], 2, tmp_path, workers=1, env_options={"horizon": 60}, progress=False)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 from pathlib import Path
@@ -82,5 +83,8 @@ def test_validation_episodes_run_outside_the_training_process():
         episodes=2, seed=3, env_options={"horizon": 60}, dqn=dqn, validate_every=1, validation_runs=2
     )
     before = sim.libsumo_starts()
-    train(config, validate)
+    in_process = train(dataclasses.replace(config, fresh_episodes=False), validate)
     assert sim.libsumo_starts() - before == 2  # the two training episodes; 4 validation runs elsewhere
+    fresh = train(config, validate)  # the default: training episodes in fresh processes too
+    assert sim.libsumo_starts() - before == 2
+    assert [without_profile(r) for r in fresh.log] == [without_profile(r) for r in in_process.log]

@@ -1,12 +1,18 @@
-"""Parallel rollouts: K actor processes step envs for one learner; K = 1 equals the trainer."""
+"""Parallel rollouts: K actor processes step envs for one learner; K = 1 equals the trainer.
+Fresh episodes: every training episode simulates in a process that never simulated."""
 
 from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
 
 import pytest
 import torch
 
 from marl_tsc.dqn import DQNConfig
 from marl_tsc.metrics import without_profile
+from marl_tsc.pipeline import training_config
+from marl_tsc.presets import load_preset
 from marl_tsc.rollouts import ProcessEnv
 from marl_tsc.training import TrainConfig, train
 
@@ -33,11 +39,50 @@ def _same(a: tuple[list[dict], dict], b: tuple[list[dict], dict]) -> bool:
 
 @pytest.fixture(scope="module")
 def inline():
-    return _train()
+    return _train(fresh_episodes=False)
+
+
+def test_fresh_episodes_match_the_in_process_trainer(inline):
+    """The default (a new actor process every episode) trains exactly as this process does on
+    a network libsumo repeats."""
+    assert TrainConfig().fresh_episodes
+    assert _same(_train(), inline)
+
+
+def test_a_fresh_env_starts_a_new_process_every_episode():
+    env = ProcessEnv({"net": "single", "demand": "P1", "horizon": 20}, fresh=True)
+    try:
+        pids = []
+        for seed in (1, 2):
+            env.reset_async(seed)
+            env.wait()
+            pids.append(env._process.pid)
+        assert pids[0] != pids[1]
+    finally:
+        env.close()
+
+
+SCENARIOS = Path(__file__).resolve().parent.parent.parent / "shared" / "scenarios"
+
+
+@pytest.mark.skipif(not SCENARIOS.is_dir(), reason="../shared/scenarios is absent")
+def test_a_city_training_repeats_itself(tmp_path):
+    """On cologne1 libsumo does not repeat a simulation in a process that has simulated
+    (marl_tsc.rollouts): trainings whose episodes ran one after another in one process parted
+    from their second episode. With fresh episodes two trainings with one seed, here in one
+    process, give one log."""
+    preset = dataclasses.replace(load_preset("resco_unblock_id"), validate_every=0)
+    net = str(SCENARIOS / "cologne1" / "cologne1.sumocfg")
+    logs = []
+    for run in range(2):
+        config = training_config(preset, net, None, 0, tmp_path / f"{run}.pt", episodes=3)
+        logs.append([without_profile(r) for r in train(config).log])
+    assert [r["delay"] for r in logs[0]] == [r["delay"] for r in logs[1]]
+    assert logs[0] == logs[1]
 
 
 def test_one_actor_process_matches_the_in_process_trainer(inline):
-    assert _same(_train(actors=1), inline)
+    assert _same(_train(actors=1, fresh_episodes=False), inline)
 
 
 def test_overlapped_learning_changes_the_order_only():
