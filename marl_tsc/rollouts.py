@@ -103,21 +103,19 @@ def fresh_context() -> Any:
 
     Every child re-runs the program's main module, as multiprocessing does; that costs the
     main module's imports (torch alone about 0.9 s) unless the fork server holds them, so it
-    imports marl_tsc's env, libsumo, torch and the main module when run with ``-m``."""
+    imports libsumo, torch and every marl_tsc module this process has imported (not the main
+    module itself: a module found imported before it is re-run draws a warning from runpy)."""
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return multiprocessing.get_context("spawn")
     context = multiprocessing.get_context("forkserver")
-    preload = ["marl_tsc.rollouts", "libsumo", "torch", *_main_module_name()]
-    context.set_forkserver_preload(preload)  # no effect once the fork server runs
+    context.set_forkserver_preload(_preload())  # no effect once the fork server runs
     return context
 
 
-def _main_module_name() -> list[str]:
-    """The module this program runs as ``python -m NAME``, if any (not ``pkg.__main__``,
-    which multiprocessing's children do not re-run)."""
-    main = sys.modules.get("__main__")
-    name = getattr(getattr(main, "__spec__", None), "name", None)
-    return [name] if name and name != "__main__" and not name.endswith(".__main__") else []
+def _preload() -> list[str]:
+    main = getattr(getattr(sys.modules.get("__main__"), "__spec__", None), "name", None)
+    ours = sorted(m for m in sys.modules if m.split(".")[0] == "marl_tsc" and m != main)
+    return ["libsumo", "torch", *ours]
 
 
 class ProcessEnv:
