@@ -4,11 +4,14 @@ Fresh episodes: every training episode simulates in a process that never simulat
 from __future__ import annotations
 
 import dataclasses
+import sys
+import types
 from pathlib import Path
 
 import pytest
 import torch
 
+from marl_tsc import rollouts
 from marl_tsc.dqn import DQNConfig
 from marl_tsc.metrics import without_profile
 from marl_tsc.pipeline import training_config
@@ -60,6 +63,18 @@ def test_a_fresh_env_starts_a_new_process_every_episode():
         assert pids[0] != pids[1]
     finally:
         env.close()
+
+
+def test_the_fork_server_preloads_what_children_need_but_not_the_main_module(monkeypatch):
+    """Children re-run the main module: its imports should be loaded already, and the module
+    itself not (runpy warns when a module it is about to run is found imported)."""
+    main = types.ModuleType("__main__")
+    main.__spec__ = types.SimpleNamespace(name="marl_tsc.benchmark")
+    monkeypatch.setitem(sys.modules, "__main__", main)
+    monkeypatch.setitem(sys.modules, "marl_tsc.benchmark", main)
+    preload = rollouts._preload()
+    assert {"libsumo", "torch", "marl_tsc.env", "marl_tsc.training"} <= set(preload)
+    assert "marl_tsc.benchmark" not in preload
 
 
 SCENARIOS = Path(__file__).resolve().parent.parent.parent / "shared" / "scenarios"
