@@ -27,7 +27,6 @@ scenario the first folder that has it is that name's.
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 from pathlib import Path
 
@@ -36,25 +35,20 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from marl_tsc.files import write_text  # noqa: E402
+from marl_tsc.files import read_csv, write_text  # noqa: E402
 from marl_tsc.stats import describe  # noqa: E402
 
 GRIDLOCK_DELAY = 100.0
 """s/veh: a validation check above this counts as gridlocked (docs/ablation.md, "City learner")"""
 
 
-def read_rows(path: Path) -> list[dict]:
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
-
 def seeds_of(folder: Path, scenario: str) -> dict[int, dict]:
     """training seed -> {"validation": [...], "best_episode": float, "eval": {eval seed: delay}}."""
     out: dict[int, dict] = {}
-    episodes = read_rows(folder / scenario / "eval" / "episodes.csv")
+    episodes = read_csv(folder / scenario / "eval" / "episodes.csv")
     for model in sorted((folder / scenario / "models").glob("s*")):
         seed = int(model.name[1:])
-        log = read_rows(model / "training.csv")
+        log = read_csv(model / "training.csv")
         checks = [float(r["validation_delay"]) for r in log if r.get("validation_delay")]
         runs = {int(r["seed"]): float(r["delay"]) for r in episodes if r["controller"] == f"dqn_s{seed}"}
         if checks and runs:
@@ -68,13 +62,13 @@ def best_baseline(folder: Path, scenario: str) -> tuple[str, dict[int, float]] |
     ``folder/summary.csv`` for ``scenario``; None without baselines."""
     rows = [
         r
-        for r in read_rows(folder / "summary.csv")
+        for r in read_csv(folder / "summary.csv")
         if r["scenario"] == scenario and r["controller"] != "dqn" and r["delay_eval"]
     ]
     if not rows:
         return None
     name = min(rows, key=lambda r: float(r["delay_eval"]))["controller"]
-    episodes = read_rows(folder / scenario / "eval" / "episodes.csv")
+    episodes = read_csv(folder / scenario / "eval" / "episodes.csv")
     return name, {int(r["seed"]): float(r["delay"]) for r in episodes if r["controller"] == name}
 
 

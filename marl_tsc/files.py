@@ -1,5 +1,5 @@
 """Files: result files written atomically (a temporary file beside the target, then rename),
-TOML read with clear errors, and where the shipped data lives."""
+CSV read back, TOML read with clear errors, and where the shipped data lives."""
 
 from __future__ import annotations
 
@@ -53,6 +53,12 @@ def write_csv(path: Path, rows: Sequence[dict], columns: Sequence[str] | None = 
             writer.writerows(rows)
 
     return atomic_write(path, write)
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    """The rows of a CSV file with a header (e.g. one :func:`write_csv` wrote), as strings."""
+    with path.open(newline="", encoding="utf-8") as handle:
+        return list(csv.DictReader(handle))
 
 
 def read_toml(path: Path) -> dict[str, Any]:

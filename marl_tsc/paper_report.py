@@ -5,13 +5,13 @@ Every number in it is one the run measured; the paper's numbers stand beside the
 
 from __future__ import annotations
 
-import csv
 import json
 import platform
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from generators.netconvert import sumo_version
+from marl_tsc.files import read_csv
 from marl_tsc.metrics import GRIDLOCK_QUEUE
 from marl_tsc.paper import (
     BENCHMARKS,
@@ -286,11 +286,6 @@ def _cell(c: dict, many: bool) -> str:
     )
 
 
-def _read(path: Path) -> list[dict]:
-    with path.open(newline="", encoding="utf-8") as handle:
-        return list(csv.DictReader(handle))
-
-
 def compare_sweeps(sweeps: Sequence[Path]) -> str:
     """Markdown: the trained models of sweeps over training seeds (e.g. one per preset) side by
     side, with each sweep's baselines and the paper's own Table IV cell (trained and tested on
@@ -303,8 +298,8 @@ def compare_sweeps(sweeps: Sequence[Path]) -> str:
     baselines: dict[tuple[str, str], dict[str, float]] = {}
     for sweep in sweeps:
         name = "preset " + json.loads((sweep / "sweep.json").read_text())["preset"]
-        seeds = {(r["scenario"], r["metric"]): r for r in _read(sweep / "over_seeds.csv")}
-        for r in _read(sweep / "summary.csv"):  # baselines run at each sweep's own delta
+        seeds = {(r["scenario"], r["metric"]): r for r in read_csv(sweep / "over_seeds.csv")}
+        for r in read_csv(sweep / "summary.csv"):  # baselines run at each sweep's own delta
             if not r["controller"].startswith("dqn_s"):
                 key = (r["scenario"], f"{r['controller']} ({name})")
                 baselines.setdefault(key, {})[r["metric"]] = float(r["mean"])
