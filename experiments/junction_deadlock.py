@@ -1,4 +1,5 @@
-"""Find junction deadlocks: vehicles standing inside a junction whose exits are free.
+"""Find deadlocks: vehicles standing inside a junction whose exits are free, and rings of
+standing vehicles each of which waits for the next.
 
     python experiments/junction_deadlock.py --net ../shared/scenarios/cologne3/cologne3.sumocfg \
         --controller dqn --checkpoint results/resco/cologne3/models/s0/model.best.pt --seed 100005
@@ -10,13 +11,20 @@ vehicles than it has lanes: they do not wait for space, they wait for each other
 SUMO resolves only by teleporting, or by ``--ignore-junction-blocker``). Prints one line per
 check (halting vehicles in the network, such stuck vehicles, per junction) and, for the first
 check that finds any, every stuck vehicle with its internal lane and exit; then the episode's
-metrics. ``--sumo-arg`` adds SUMO options (e.g. ``--sumo-arg=--ignore-junction-blocker
---sumo-arg=60``).
+metrics. It also follows each standing vehicle's leader (SUMO's ``vehicle.getLeader``, the
+vehicle it brakes for, 30 m ahead at most) and reports rings of vehicles, all standing for more
+than ``--stuck`` s, each the next one's leader: a deadlock no signal can release, since none of
+them can move first (on cologne3 three U-turning vehicles on the 10.76-m edges
+``241660955#13`` / ``-241660955#13``; docs/cities.md, "Junction deadlocks"). SUMO resolves it
+only by teleporting. ``--options`` passes the controller's settings as JSON (a tuned
+baseline's row of ``tuned.json``). ``--sumo-arg`` adds SUMO options (e.g.
+``--sumo-arg=--ignore-junction-blocker --sumo-arg=60``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections import Counter
 from pathlib import Path
@@ -26,6 +34,7 @@ sys.path.insert(0, str(ROOT))
 
 from marl_tsc.controllers import make_controller  # noqa: E402
 from marl_tsc.env import TrafficSignalEnv  # noqa: E402
+from marl_tsc.evaluation import plan  # noqa: E402
 from marl_tsc.presets import load_preset  # noqa: E402
 
 
@@ -47,6 +56,23 @@ def stuck_vehicles(api: object, stuck_s: float) -> list[dict]:
     return found
 
 
+def waiting_rings(api: object, stuck_s: float) -> list[list[str]]:
+    """Rings of vehicles that have stood for more than ``stuck_s`` s, each the leader of the one
+    before it (looked up 30 m ahead); each ring once, as its vehicle ids in leader order."""
+    standing = {v for v in api.vehicle.getIDList() if api.vehicle.getWaitingTime(v) > stuck_s}
+    rings, seen = [], set()
+    for start in sorted(standing):
+        path, vehicle = [], start
+        while vehicle in standing and vehicle not in path and vehicle not in seen:
+            path.append(vehicle)
+            leader = api.vehicle.getLeader(vehicle, 30.0)
+            vehicle = leader[0] if leader and leader[0] else None
+        if vehicle in path:
+            rings.append(path[path.index(vehicle) :])
+        seen.update(path)
+    return rings
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -58,16 +84,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=100000, help="SUMO seed (evaluation run r: 100000 + r)")
     parser.add_argument("--every", type=int, default=300, help="seconds between checks")
     parser.add_argument("--stuck", type=float, default=60.0, help="seconds standing that count as stuck")
+    parser.add_argument("--options", default="{}", help="the controller's settings, as JSON")
     parser.add_argument("--sumo-arg", action="append", default=[], help="an extra SUMO argument")
     args = parser.parse_args(argv)
     options = dict(load_preset(args.preset).env)
     options["sumo_args"] = [*options.get("sumo_args", []), *args.sumo_arg]
-    env = TrafficSignalEnv(net=args.net, **options)
-    settings = {"checkpoint": args.checkpoint} if args.checkpoint else {}
+    settings = json.loads(args.options)
+    if args.checkpoint:
+        settings["checkpoint"] = args.checkpoint
+    # the env options evaluation gives this controller (a program to load, a model's own options)
+    (task,) = plan(args.net, None, [args.controller], 1, args.seed, options, {args.controller: settings})
+    env = TrafficSignalEnv(net=args.net, **task.env_options)
     controller = make_controller(args.controller, **settings)
     observations, infos = env.reset(seed=args.seed)
     controller.reset(env, args.seed)
-    next_check, listed = env.scenario.begin + args.every, False
+    next_check, listed, first_ring = env.scenario.begin + args.every, False, None
     while env.agents:
         observations, _, _, _, infos = env.step(controller.act(observations, infos))
         if not env.agents or env.simulation.time() < next_check:
@@ -79,10 +110,17 @@ def main(argv: list[str] | None = None) -> int:
             api.edge.getLastStepHaltingNumber(e) for e in api.edge.getIDList() if not e.startswith(":")
         )
         junctions = Counter(v["lane"][1:].rsplit("_", 2)[0] for v in stuck)
+        rings = waiting_rings(api, args.stuck)
         print(
             f"t={env.simulation.time():.0f} s: {halting} halting, "
-            f"{len(stuck)} stuck inside junctions {dict(junctions)}"
+            f"{len(stuck)} stuck inside junctions {dict(junctions)}, "
+            f"{sum(map(len, rings))} in {len(rings)} waiting ring(s)"
         )
+        if rings and first_ring is None:
+            lanes = sorted({api.vehicle.getLaneID(v) for ring in rings for v in ring})
+            first_ring = (env.simulation.time(), lanes)
+            for ring in rings:
+                print("    ring:", " -> ".join(f"{v} on {api.vehicle.getLaneID(v)}" for v in ring))
         if stuck and not listed:
             listed = True
             for v in stuck:
@@ -90,6 +128,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"    {v['vehicle']} {where}, exit {v['exit']} has room")
     metrics = next(iter(infos.values()))["metrics"]
     print("episode:", {k: round(metrics[k], 2) for k in ("delay", "avg_queue", "throughput", "final_queue")})
+    found = f"first at t={first_ring[0]:.0f} s on {first_ring[1]}" if first_ring else "none"
+    print(f"waiting ring: {found}")
     return 0
 
 

@@ -61,6 +61,25 @@ def negative_queue(previous: TrafficState, state: TrafficState) -> np.ndarray:
     return (-state.total_halting).astype(np.float32)
 
 
+@register_reward("neg_queue_squared")
+def negative_squared_queue(previous: TrafficState, state: TrafficState) -> np.ndarray:
+    """Minus the sum over the agent's lanes of each lane's queue squared.
+
+    ## Reward
+    ``R_t = -sum_l q_l(t+1)^2``: ``q_l`` the halting vehicles on lane ``l`` of the agent (its
+    incoming lanes, then its upstream lanes with env option ``upstream``) at the next decision
+    step. Units: vehicles squared. The quadratic Lyapunov function of max-pressure's stability
+    proof (Varaiya 2013): ten vehicles on one lane cost 100, one vehicle on each of ten lanes
+    cost 10, so a queue that grows towards the junction upstream (where it blocks other
+    movements) costs more than its count. Not the paper's reward.
+
+    Returns:
+        float32 array of shape (n_agents,).
+    """
+    del previous
+    return (-np.square(state.halting).sum(axis=1)).astype(np.float32)
+
+
 @register_reward("neg_wait")
 def negative_wait(previous: TrafficState, state: TrafficState) -> np.ndarray:
     """Minus the waiting time on the agent's incoming lanes after the action.

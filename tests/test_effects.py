@@ -81,6 +81,20 @@ def test_neg_queue_reward_is_minus_the_halting_vehicles_read_in_sumo(make_env):
     assert seen > 5
 
 
+def test_squared_queue_reward_sums_each_lanes_halting_vehicles_squared(make_env):
+    env = make_env(horizon=300, reward="neg_queue_squared")
+    env.reset(seed=2)
+    api, seen = env.simulation.api, 0
+    while env.agents:
+        _, rewards, _, _, _ = env.step({"C": 0})  # one phase: queues grow on the others
+        if not env.agents:
+            break
+        queues = np.array([api.lane.getLastStepHaltingNumber(lane) for lane in LANES], dtype=float)
+        assert rewards["C"] == pytest.approx(-np.square(queues).sum())
+        seen += queues.max() > 1  # a lane with two or more: the square differs from the count
+    assert seen > 5
+
+
 def test_waiting_reward_and_observation_are_sumos_lane_waiting_times(make_env):
     env = make_env(horizon=300, reward="neg_wait", observation="queue_moving_wait_phase")
     assert env.observation_space("C").shape == (3 * 12 + 8 + 1,)
