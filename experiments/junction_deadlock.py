@@ -11,12 +11,12 @@ vehicles than it has lanes: they do not wait for space, they wait for each other
 SUMO resolves only by teleporting, or by ``--ignore-junction-blocker``). Prints one line per
 check (halting vehicles in the network, such stuck vehicles, per junction) and, for the first
 check that finds any, every stuck vehicle with its internal lane and exit; then the episode's
-metrics. It also follows each standing vehicle's leader (SUMO's ``vehicle.getLeader``, the
-vehicle it brakes for, 30 m ahead at most) and reports rings of vehicles, all standing for more
-than ``--stuck`` s, each the next one's leader: a deadlock no signal can release, since none of
-them can move first (on cologne3 three U-turning vehicles on the 10.76-m edges
-``241660955#13`` / ``-241660955#13``; docs/cities.md, "Junction deadlocks"). SUMO resolves it
-only by teleporting. ``--options`` passes the controller's settings as JSON (a tuned
+metrics. It also reports rings of vehicles, all standing for more than ``--stuck`` s, each the
+next one's leader (:meth:`marl_tsc.sim.Simulation.waiting_rings`, what the metric
+``deadlocked`` counts): a deadlock no signal can release, since none of them can move first (on
+cologne3 two vehicles U-turning in opposite directions and one between them, on the 10.76-m
+edges ``241660955#13`` / ``-241660955#13``; docs/cities.md, "Junction deadlocks"). SUMO
+resolves it only by teleporting. ``--options`` passes the controller's settings as JSON (a tuned
 baseline's row of ``tuned.json``). ``--sumo-arg`` adds SUMO options (e.g.
 ``--sumo-arg=--ignore-junction-blocker --sumo-arg=60``).
 """
@@ -56,23 +56,6 @@ def stuck_vehicles(api: object, stuck_s: float) -> list[dict]:
     return found
 
 
-def waiting_rings(api: object, stuck_s: float) -> list[list[str]]:
-    """Rings of vehicles that have stood for more than ``stuck_s`` s, each the leader of the one
-    before it (looked up 30 m ahead); each ring once, as its vehicle ids in leader order."""
-    standing = {v for v in api.vehicle.getIDList() if api.vehicle.getWaitingTime(v) > stuck_s}
-    rings, seen = [], set()
-    for start in sorted(standing):
-        path, vehicle = [], start
-        while vehicle in standing and vehicle not in path and vehicle not in seen:
-            path.append(vehicle)
-            leader = api.vehicle.getLeader(vehicle, 30.0)
-            vehicle = leader[0] if leader and leader[0] else None
-        if vehicle in path:
-            rings.append(path[path.index(vehicle) :])
-        seen.update(path)
-    return rings
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -110,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
             api.edge.getLastStepHaltingNumber(e) for e in api.edge.getIDList() if not e.startswith(":")
         )
         junctions = Counter(v["lane"][1:].rsplit("_", 2)[0] for v in stuck)
-        rings = waiting_rings(api, args.stuck)
+        rings = env.simulation.waiting_rings(args.stuck)
         print(
             f"t={env.simulation.time():.0f} s: {halting} halting, "
             f"{len(stuck)} stuck inside junctions {dict(junctions)}, "

@@ -20,7 +20,7 @@ Written under ``--out``:
   and the stopped-time family beside it (``waiting_time_eval``, ``avg_queue_eval``);
 - ``report.md``: per scenario the table with RESCO's published numbers beside ours, paired
   differences against max-pressure and against the best baseline with 95% CIs, gridlocked
-  runs, the network programs' lowest run beside RESCO's FIXED (a calibration of the simulator),
+  and deadlocked runs, the network programs' lowest run beside RESCO's FIXED (a calibration of the simulator),
   and the training curves;
 - per scenario ``{name}/models/s{seed}/`` (checkpoints, training logs), ``{name}/eval/``
   (the evaluation files of :mod:`marl_tsc.evaluate`) and ``{name}/tuning/`` (the validation
@@ -76,6 +76,7 @@ SUMMARY_COLUMNS = (
     "avg_queue_eval",
     "throughput_eval",
     "gridlocked_runs",
+    "deadlocked_runs",
     "runs",
     "options",
 )
@@ -220,6 +221,7 @@ def summary_rows(
                 "avg_queue_eval": stats[(controller, "avg_queue")]["mean"],
                 "throughput_eval": stats[(controller, "throughput")]["mean"],
                 "gridlocked_runs": sum(float(r["avg_queue"]) > GRIDLOCK_QUEUE for r in runs),
+                "deadlocked_runs": sum(float(r["deadlocked"]) > 0 for r in runs),
                 "runs": len(runs),
                 "options": "" if model else json.dumps(options.get(controller, {}), sort_keys=True),
             }
@@ -279,7 +281,9 @@ def report(
         "evaluation runs [95% CI] (common random numbers; learner: the validation-selected model of each "
         "training seed); `best episode`: RESCO's way, the lowest delay of any training episode. "
         f"Paired: controller minus {REFERENCE} on the same seeds, mean [95% CI]. A run gridlocks "
-        f"when its mean queue exceeds {GRIDLOCK_QUEUE:g} veh/lane.",
+        f"when its mean queue exceeds {GRIDLOCK_QUEUE:g} veh/lane; it deadlocks when vehicles stand in a "
+        "ring, each waiting for the next (a deadlock only a teleport would break; `deadlocked` in "
+        "marl_tsc.metrics).",
         "",
         tuning,
         "",
@@ -311,6 +315,7 @@ def report(
                     _fmt(row["delay_best_episode"]),
                     _fmt(row["waiting_time_eval"]),
                     f"{row['gridlocked_runs']}/{row['runs']}",
+                    f"{row['deadlocked_runs']}/{row['runs']}",
                 ]
             )
         lines += [
@@ -328,6 +333,7 @@ def report(
                     "best episode",
                     "waiting_time",
                     "gridlock",
+                    "deadlock",
                 ],
                 table,
             ),

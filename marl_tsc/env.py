@@ -15,7 +15,7 @@ from pettingzoo import ParallelEnv
 
 from marl_tsc import scenario as scenarios
 from marl_tsc.drawing import NetworkDrawing
-from marl_tsc.metrics import EpisodeMetrics, EpisodeStatistics
+from marl_tsc.metrics import DEADLOCK_CHECK_S, EpisodeMetrics, EpisodeStatistics
 from marl_tsc.observations import OBSERVATIONS, WithJunctionId
 from marl_tsc.rewards import REWARDS
 from marl_tsc.signal import (
@@ -396,6 +396,7 @@ class TrafficSignalEnv(ParallelEnv):
                 self._sim.set_program(agent, self.options.sumo_program)
         self._begin = self._sim.time()
         self._metrics = EpisodeMetrics(n_lanes=self.layout.n_incoming)
+        self._next_ring_check = self._begin + DEADLOCK_CHECK_S
         self._returns = dict.fromkeys(self.possible_agents, 0.0)  # per agent, for infos["episode"]
         self._decisions = 0
         self._reading = self._sim.read_lanes(self._read_waiting)
@@ -471,6 +472,9 @@ class TrafficSignalEnv(ParallelEnv):
         reward_values = self._reward(previous, self._state)
         rewards = {a: float(r) for a, r in zip(self.agents, reward_values, strict=True)}
         self._decisions += 1
+        if self._sim.time() >= self._next_ring_check:  # reads only: the simulation is unchanged
+            self._metrics.add_rings(self._sim.waiting_rings(DEADLOCK_CHECK_S))
+            self._next_ring_check = self._sim.time() + DEADLOCK_CHECK_S
         for agent, reward in rewards.items():
             self._returns[agent] += reward
         done = self._sim.time() - self._begin >= self.horizon

@@ -55,6 +55,7 @@ METRICS = (
     "final_queue",
     "teleports",
     "collisions",
+    "deadlocked",
 )
 PLOT_METRICS = ("avg_queue", "avg_wait", "time_loss", "delay")
 KEY = ("controller", "demand", "run", "seed", "model")
@@ -198,6 +199,9 @@ def _read_rows(path: Path) -> list[dict]:
             )
         except (KeyError, TypeError, ValueError):
             continue
+    if len(good) != len(rows):
+        lacking = len(rows) - len(good)
+        print(f"{path}: {lacking} row(s) lack a column of {columns}; they run again", file=sys.stderr)
     if cut or len(good) != len(rows) or (rows and list(rows[0]) != columns):
         write_csv(path, good, columns)
     return good

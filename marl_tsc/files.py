@@ -44,7 +44,9 @@ def write_json(path: Path, data: Any) -> Path:
 
 
 def write_csv(path: Path, rows: Sequence[dict], columns: Sequence[str] | None = None) -> Path:
-    columns = list(columns or (rows[0].keys() if rows else []))
+    """Write ``rows`` to ``path`` atomically; the columns are ``columns`` or every key of the
+    rows in the order first seen (a row without one leaves its cell empty)."""
+    columns = list(columns or dict.fromkeys(key for row in rows for key in row))
 
     def write(tmp: Path) -> None:
         with tmp.open("w", newline="", encoding="utf-8") as handle:

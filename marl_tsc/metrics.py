@@ -18,6 +18,10 @@ Definitions (per episode; "incoming lanes" are the incoming lanes of all control
 | ``final_queue`` | halting vehicles on incoming lanes at the last second (gridlock)    | vehicles      |
 | ``teleports``   | vehicles SUMO teleported (none when teleports are off, the default) | vehicles      |
 | ``collisions``  | vehicles in collisions                                              | vehicles      |
+| ``deadlocked``  | vehicles in deadlock rings: the most found at any check, every      | vehicles      |
+|                 | :data:`DEADLOCK_CHECK_S` s, of vehicles standing over that long,     |               |
+|                 | each the leader of the next (:meth:`Simulation.waiting_rings`); 0:  |               |
+|                 | none formed. With teleports off a ring stands to the episode's end   |               |
 | ``seconds``     | simulated seconds                                                   | s             |
 
 Halting means speed <= 0.1 m/s (SUMO's halting threshold), the paper's queue definition.
@@ -42,6 +46,9 @@ from typing import Any
 
 from marl_tsc.sim import StepTotals
 
+DEADLOCK_CHECK_S = 60
+"""s: how often the env looks for deadlock rings, and how long their vehicles must have stood."""
+
 
 @dataclass
 class EpisodeMetrics:
@@ -55,10 +62,16 @@ class EpisodeMetrics:
     n_lanes: int
     totals: StepTotals = field(default_factory=StepTotals)
     """the episode's per-second counts so far, summed"""
+    deadlocked: int = 0
+    """the most vehicles found in deadlock rings at one check so far"""
 
     def add(self, totals: StepTotals) -> None:
         """Count a run of simulated seconds (:meth:`marl_tsc.sim.Simulation.advance`)."""
         self.totals.merge(totals)
+
+    def add_rings(self, rings: list[list[str]]) -> None:
+        """Count one check's deadlock rings (:meth:`marl_tsc.sim.Simulation.waiting_rings`)."""
+        self.deadlocked = max(self.deadlocked, sum(map(len, rings)))
 
     def summary(
         self,
@@ -84,6 +97,7 @@ class EpisodeMetrics:
             "final_queue": float(t.last_queue),
             "teleports": float(t.teleports),
             "collisions": float(t.collisions),
+            "deadlocked": float(self.deadlocked),
             "seconds": float(t.seconds),
         }
 

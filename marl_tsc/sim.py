@@ -541,6 +541,28 @@ class Simulation:
             totals[key] += held
         return {**{k: float(v) for k, v in totals.items()}, "vehicles": count + len(running) + len(pending)}
 
+    def waiting_rings(self, stuck_s: float = 60.0) -> list[list[str]]:
+        """Deadlocks: rings of vehicles that have each stood for more than ``stuck_s`` s and each
+        of which is the leader of the one before it (the vehicle it brakes for, looked up 30 m
+        ahead), so none can move first. With teleports off only the end of the episode breaks
+        one (SUMO's ``--ignore-junction-blocker`` frees vehicles waiting for a junction foe, not
+        for the vehicle in front). Each ring once, as its vehicle ids in leader order; [] when
+        none. Cost: one waiting-time read per vehicle, one leader read per standing vehicle."""
+        vehicle = self._api().vehicle
+        standing = {v for v in vehicle.getIDList() if vehicle.getWaitingTime(v) > stuck_s}
+        rings: list[list[str]] = []
+        seen: set[str] = set()
+        for start in sorted(standing):
+            path, current = [], start
+            while current in standing and current not in seen and current not in path:
+                path.append(current)
+                leader = vehicle.getLeader(current, 30.0)
+                current = leader[0] if leader and leader[0] else None
+            if current in path:
+                rings.append(path[path.index(current) :])
+            seen.update(path)
+        return rings
+
     def delay(self) -> tuple[float, int]:
         """Delay so far, in the manner of the RESCO benchmark: (total seconds, vehicles); see
         :meth:`trip_totals`. Mean delay = total / vehicles."""

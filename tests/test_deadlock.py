@@ -1,0 +1,48 @@
+"""The ``deadlocked`` metric: rings of standing vehicles, each waiting for the next."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from marl_tsc.controllers import make_controller
+from marl_tsc.env import TrafficSignalEnv
+from marl_tsc.evaluation import plan
+from marl_tsc.isolation import in_fresh_simulator
+from marl_tsc.presets import load_preset
+
+COLOGNE3 = Path(__file__).resolve().parents[2] / "shared" / "scenarios" / "cologne3" / "cologne3.sumocfg"
+
+
+def test_no_deadlock_on_the_paper_intersection(make_env):
+    env = make_env(horizon=600)
+    env.reset(seed=0)
+    while env.agents:
+        _, _, _, _, infos = env.step({"C": 0})  # one phase for 600 s: long queues, no ring
+    metrics = infos["C"]["metrics"]
+    assert metrics["deadlocked"] == 0 and metrics["final_queue"] > 10
+
+
+def _lqf_on_cologne3(seed: int) -> dict:
+    """One hour of cologne3 under tuned longest-queue-first, in the env of the city preset."""
+    options = load_preset("resco_unblock_id").env
+    (task,) = plan(str(COLOGNE3), None, ["lqf"], 1, seed, options, {"lqf": {"upstream": True}})
+    env = TrafficSignalEnv(net=str(COLOGNE3), **task.env_options)
+    controller = make_controller("lqf", upstream=True)
+    observations, infos = env.reset(seed=seed)
+    controller.reset(env, seed)
+    while env.agents:
+        observations, _, _, _, infos = env.step(controller.act(observations, infos))
+    return next(iter(infos.values()))["metrics"]
+
+
+@pytest.mark.skipif(not COLOGNE3.is_file(), reason="../shared/scenarios is absent")
+def test_cologne3_ring_of_u_turns_counts_as_deadlocked():
+    """Evaluation seed 100005 under tuned lqf: two vehicles U-turning in opposite directions on
+    the 10.76-m edges 241660955#13 / -241660955#13 and one between them stand from about
+    27150 s to the end (docs/cities.md, "Junction deadlocks"); seed 100000 has no ring."""
+    ringed = in_fresh_simulator(_lqf_on_cologne3, 100005)
+    clear = in_fresh_simulator(_lqf_on_cologne3, 100000)
+    assert ringed["deadlocked"] >= 3 and ringed["delay"] > 60
+    assert clear["deadlocked"] == 0 and clear["delay"] < 30
