@@ -200,8 +200,9 @@ def _read_rows(path: Path) -> list[dict]:
         except (KeyError, TypeError, ValueError):
             continue
     if len(good) != len(rows):
-        lacking = len(rows) - len(good)
-        print(f"{path}: {lacking} row(s) lack a column of {columns}; they run again", file=sys.stderr)
+        missing = sorted(set(columns) - set(rows[0]) - {"sumo_s"})  # an older version's file
+        why = f"without the column(s) {missing} (an older version)" if missing else "unreadable"
+        print(f"{path}: {len(rows) - len(good)} row(s) {why}; they run again", file=sys.stderr)
     if cut or len(good) != len(rows) or (rows and list(rows[0]) != columns):
         write_csv(path, good, columns)
     return good

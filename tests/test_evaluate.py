@@ -11,6 +11,7 @@ from generators.netconvert import build_network
 from marl_tsc import evaluate as evaluate_cli
 from marl_tsc import evaluation as ev
 from marl_tsc.controllers import ControllerError
+from marl_tsc.files import write_csv
 from marl_tsc.metrics import without_profile
 from marl_tsc.signal import PhaseLayoutError
 
@@ -115,6 +116,26 @@ def test_a_row_cut_in_its_last_field_is_dropped_and_counted(tmp_path, capsys):
     lines = episodes.read_text().splitlines()
     assert len(lines) == 4 and episodes.read_text().endswith("\n")  # header + 3 whole rows
     assert len(_rows(episodes)) == 3 and len(second.rows) == 3
+
+
+def test_rows_of_an_older_version_without_a_metric_run_again(tmp_path, capsys):
+    """A file written before a metric existed: its rows are rerun and the header rewritten, so
+    every row has every column (appending new rows under the old header would misalign them)."""
+
+    def again():
+        return ev.evaluate("single", ["P1"], ["lqf"], runs=2, out=tmp_path, workers=1, env_options=TINY,
+                           progress=False, reference=None)  # fmt: skip
+
+    first = again()
+    episodes = tmp_path / "episodes.csv"
+    old = [{k: v for k, v in row.items() if k != "deadlocked"} for row in _rows(episodes)]
+    write_csv(episodes, old)
+    capsys.readouterr()
+    second = again()
+    assert second.ran == 2 and "without the column(s) ['deadlocked']" in capsys.readouterr().err
+    rows = _rows(episodes)
+    assert len(rows) == 2 and all(r["deadlocked"] == "0.0" for r in rows)
+    assert sorted(float(r["delay"]) for r in rows) == sorted(r["delay"] for r in first.rows)
 
 
 def test_resume_with_another_configuration_is_refused(tmp_path):
