@@ -14,9 +14,8 @@ check that finds any, every stuck vehicle with its internal lane and exit; then 
 metrics. It also reports rings of vehicles, all standing for more than ``--stuck`` s, each the
 next one's leader (:meth:`marl_tsc.sim.Simulation.waiting_rings`, what the metric
 ``deadlocked`` counts): a deadlock no signal can release, since none of them can move first (on
-cologne3 two vehicles U-turning in opposite directions and one between them, on the 10.76-m
-edges ``241660955#13`` / ``-241660955#13``; docs/cities.md, "Junction deadlocks"). SUMO
-resolves it only by teleporting. ``--options`` passes the controller's settings as JSON (a tuned
+cologne3 four vehicles on the 10.76-m edges ``241660955#13`` / ``-241660955#13``, U-turning
+both ways; docs/cities.md, "Junction deadlocks"). SUMO resolves it only by teleporting. ``--options`` passes the controller's settings as JSON (a tuned
 baseline's row of ``tuned.json``). ``--sumo-arg`` adds SUMO options (e.g.
 ``--sumo-arg=--ignore-junction-blocker --sumo-arg=60``).
 """

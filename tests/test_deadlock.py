@@ -39,10 +39,11 @@ def _lqf_on_cologne3(seed: int) -> dict:
 
 @pytest.mark.skipif(not COLOGNE3.is_file(), reason="../shared/scenarios is absent")
 def test_cologne3_ring_of_u_turns_counts_as_deadlocked():
-    """Evaluation seed 100005 under tuned lqf: two vehicles U-turning in opposite directions on
-    the 10.76-m edges 241660955#13 / -241660955#13 and one between them stand from about
-    27150 s to the end (docs/cities.md, "Junction deadlocks"); seed 100000 has no ring."""
+    """Evaluation seed 100005 under tuned lqf: four vehicles on the 10.76-m edges 241660955#13 /
+    -241660955#13 (two waiting to U-turn one way, one U-turning the other way inside junction
+    360084, one behind it) stand in a ring from about 27150 s to the end (docs/cities.md,
+    "Junction deadlocks"); seed 100000 has no ring."""
     ringed = in_fresh_simulator(_lqf_on_cologne3, 100005)
     clear = in_fresh_simulator(_lqf_on_cologne3, 100000)
-    assert ringed["deadlocked"] >= 3 and ringed["delay"] > 60
+    assert ringed["deadlocked"] == 4 and ringed["delay"] > 60
     assert clear["deadlocked"] == 0 and clear["delay"] < 30
