@@ -15,8 +15,9 @@ metrics. It also reports rings of vehicles, all standing for more than ``--stuck
 next one's leader (:meth:`marl_tsc.sim.Simulation.waiting_rings`, what the metric
 ``deadlocked`` counts): a deadlock no signal can release, since none of them can move first (on
 cologne3 four vehicles on the 10.76-m edges ``241660955#13`` / ``-241660955#13``, U-turning
-both ways; docs/cities.md, "Junction deadlocks"). SUMO resolves it only by teleporting. ``--options`` passes the controller's settings as JSON (a tuned
-baseline's row of ``tuned.json``). ``--sumo-arg`` adds SUMO options (e.g.
+both ways; docs/cities.md, "Junction deadlocks"). SUMO resolves it only by teleporting.
+``--options`` passes the controller's settings as JSON (a tuned baseline's row of
+``tuned.json``). ``--sumo-arg`` adds SUMO options (e.g.
 ``--sumo-arg=--ignore-junction-blocker --sumo-arg=60``).
 """
 
