@@ -355,6 +355,19 @@ def report(
                 f"worst seed {max(evals):.1f}; best episode mean {sum(bests) / len(bests):.1f}, "
                 f"worst seed {max(bests):.1f}.",
             ]
+        ringed = [r for r in rows if r["scenario"] == name and r["deadlocked_runs"]]
+        if ringed:
+            counts = ", ".join(
+                f"{r['controller']}{' seed ' + str(r['training_seed']) if r['training_seed'] != '' else ''} "
+                f"{r['deadlocked_runs']}/{r['runs']}"
+                for r in ringed
+            )
+            lines += [
+                "",
+                f"Deadlock rings (metric `deadlocked`: vehicles each waiting for the next) in: {counts}. "
+                "With teleports off a ring stands to the end of its run, so the means above also say "
+                "how many runs ringed; a comparison on this scenario needs runs enough to count them.",
+            ]
         published = RESCO_PUBLISHED.get(name)
         if published:
             lines += [

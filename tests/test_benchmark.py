@@ -12,7 +12,7 @@ import sys
 import pytest
 
 from marl_tsc.benchmark import BASELINES, RESCO_PUBLISHED, SUMMARY_COLUMNS, main, plan_benchmark
-from marl_tsc.files import package_data, read_toml
+from marl_tsc.files import package_data, read_toml, write_csv
 from marl_tsc.presets import load_preset
 from marl_tsc.tuning import CITY_GRIDS, configurations
 from tests.conftest import ROOT, SINGLE
@@ -186,6 +186,27 @@ def test_the_report_sets_published_numbers_and_the_programs_calibration_beside_o
     lowest = min(float(e["delay"]) for e in episodes if e["controller"] == "fixed")
     assert f"at their lowest of 2 evaluation runs here: {lowest:.1f} s/veh" in report
     assert "against RESCO's FIXED (its fixed-time baseline) 2.0" in report
+
+
+def test_the_report_names_the_runs_with_deadlock_rings(benchmark_run, tiny_sumocfg):
+    report = (benchmark_run / "report.md").read_text()
+    assert "Deadlock rings" not in report  # the tiny intersection has none
+    episodes = benchmark_run / "tiny" / "eval" / "episodes.csv"
+    rows = _csv(episodes)
+    first = next(r for r in rows if r["controller"] == "max_pressure")
+    first["deadlocked"] = "4.0"  # as a run with a ring of four vehicles records it
+    write_csv(episodes, rows)
+    argv = ["--net", str(tiny_sumocfg), "--seeds", "0", "1", "--episodes", "2", "--runs", "2"]
+    assert main([*argv, "--out", str(benchmark_run), "--workers", "1", "--no-progress"]) == 0
+    report = (benchmark_run / "report.md").read_text()
+    assert (
+        "Deadlock rings (metric `deadlocked`: vehicles each waiting for the next) in: max_pressure 1/2."
+        in report
+    )
+    summary = {r["controller"]: r for r in _csv(benchmark_run / "summary.csv") if r["training_seed"] == ""}
+    assert summary["max_pressure"]["deadlocked_runs"] == "1" and summary["fixed"]["deadlocked_runs"] == "0"
+    first["deadlocked"] = "0.0"
+    write_csv(episodes, rows)
 
 
 def test_compare_learners_reads_benchmark_folders(benchmark_run, tmp_path):
