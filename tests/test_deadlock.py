@@ -6,10 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from marl_tsc.controllers import make_controller
-from marl_tsc.env import TrafficSignalEnv
-from marl_tsc.evaluation import plan
-from marl_tsc.isolation import in_fresh_simulator
+from marl_tsc.evaluation import episode_task, plan
 from marl_tsc.presets import load_preset
 
 COLOGNE3 = Path(__file__).resolve().parents[2] / "shared" / "scenarios" / "cologne3" / "cologne3.sumocfg"
@@ -25,16 +22,11 @@ def test_no_deadlock_on_the_paper_intersection(make_env):
 
 
 def _lqf_on_cologne3(seed: int) -> dict:
-    """One hour of cologne3 under tuned longest-queue-first, in the env of the city preset."""
+    """One evaluation episode of cologne3 under tuned longest-queue-first, in the env of the
+    city preset, as the evaluation runs it (in a fresh simulator): its row of metrics."""
     options = load_preset("resco_unblock_id").env
     (task,) = plan(str(COLOGNE3), None, ["lqf"], 1, seed, options, {"lqf": {"upstream": True}})
-    env = TrafficSignalEnv(net=str(COLOGNE3), **task.env_options)
-    controller = make_controller("lqf", upstream=True)
-    observations, infos = env.reset(seed=seed)
-    controller.reset(env, seed)
-    while env.agents:
-        observations, _, _, _, infos = env.step(controller.act(observations, infos))
-    return next(iter(infos.values()))["metrics"]
+    return episode_task(task)
 
 
 @pytest.mark.skipif(not COLOGNE3.is_file(), reason="../shared/scenarios is absent")
@@ -43,7 +35,6 @@ def test_cologne3_ring_of_u_turns_counts_as_deadlocked():
     -241660955#13 (two waiting to U-turn one way, one U-turning the other way inside junction
     360084, one behind it) stand in a ring from about 27150 s to the end (docs/cities.md,
     "Junction deadlocks"); seed 100000 has no ring."""
-    ringed = in_fresh_simulator(_lqf_on_cologne3, 100005)
-    clear = in_fresh_simulator(_lqf_on_cologne3, 100000)
+    ringed, clear = _lqf_on_cologne3(100005), _lqf_on_cologne3(100000)
     assert ringed["deadlocked"] == 4 and ringed["delay"] > 60
     assert clear["deadlocked"] == 0 and clear["delay"] < 30
