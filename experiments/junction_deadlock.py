@@ -35,6 +35,7 @@ sys.path.insert(0, str(ROOT))
 from marl_tsc.controllers import make_controller  # noqa: E402
 from marl_tsc.env import TrafficSignalEnv  # noqa: E402
 from marl_tsc.evaluation import plan  # noqa: E402
+from marl_tsc.isolation import in_fresh_simulator  # noqa: E402
 from marl_tsc.presets import load_preset  # noqa: E402
 
 
@@ -64,26 +65,73 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--controller", default="max_pressure")
     parser.add_argument("--checkpoint", help="model of --controller dqn")
     parser.add_argument("--preset", default="resco", help="the env options (default: resco)")
-    parser.add_argument("--seed", type=int, default=100000, help="SUMO seed (evaluation run r: 100000 + r)")
+    parser.add_argument(
+        "--seed", type=int, nargs="+", default=[100000], help="SUMO seed(s) (evaluation run r: 100000 + r)"
+    )
     parser.add_argument("--every", type=int, default=300, help="seconds between checks")
     parser.add_argument("--stuck", type=float, default=60.0, help="seconds standing that count as stuck")
     parser.add_argument("--options", default="{}", help="the controller's settings, as JSON")
     parser.add_argument("--sumo-arg", action="append", default=[], help="an extra SUMO argument")
+    parser.add_argument("--census", action="store_true", help="print only each seed's ring and a census")
+    parser.add_argument(
+        "--watch",
+        action="append",
+        default=[],
+        metavar="VEHICLE=EDGE",
+        help="print when VEHICLE first reached EDGE of its route (s, to the decision step)",
+    )
     args = parser.parse_args(argv)
     options = dict(load_preset(args.preset).env)
     options["sumo_args"] = [*options.get("sumo_args", []), *args.sumo_arg]
     settings = json.loads(args.options)
     if args.checkpoint:
         settings["checkpoint"] = args.checkpoint
+    found = {}
+    for seed in args.seed:
+        # each episode where libsumo never simulated, as evaluation runs it: the same numbers
+        found[seed] = in_fresh_simulator(inspect_episode, (args, options, settings, seed))
+    if args.census:
+        rings = [run["ring"] for run in found.values() if run["ring"]]
+        members = Counter(v for ring in rings for v in ring["vehicles"])
+        census = dict(members.most_common())
+        print(f"{len(rings)} of {len(found)} runs with a ring; vehicles in rings (runs): {census}")
+        if len(args.watch) == 2:  # which of the two watched vehicles got there first, with or without a ring
+            first, second = (w.split("=")[0] for w in args.watch)
+            orders = Counter(
+                (_order(run["reached"], first, second), run["ring"] is not None) for run in found.values()
+            )
+            for (order, ringed), runs in sorted(orders.items()):
+                print(f"{first} {order} {second}: {runs} runs, {'with' if ringed else 'without'} a ring")
+    return 0
+
+
+def _order(reached: dict[str, float], first: str, second: str) -> str:
+    if first not in reached or second not in reached:
+        return "(one not seen)"
+    if reached[first] == reached[second]:
+        return "with"
+    return "before" if reached[first] < reached[second] else "after"
+
+
+def inspect_episode(job: tuple[argparse.Namespace, dict, dict, int]) -> dict:
+    """One episode of the controller on SUMO seed ``seed``, checked every ``--every`` s:
+    ``ring``, the first ring found (its time, s, lanes and vehicle ids) or None, and
+    ``reached``, the time (s) each ``--watch`` vehicle first reached its edge."""
+    args, options, settings, seed = job
     # the env options evaluation gives this controller (a program to load, a model's own options)
-    (task,) = plan(args.net, None, [args.controller], 1, args.seed, options, {args.controller: settings})
+    (task,) = plan(args.net, None, [args.controller], 1, seed, options, {args.controller: settings})
     env = TrafficSignalEnv(net=args.net, **task.env_options)
     controller = make_controller(args.controller, **settings)
-    observations, infos = env.reset(seed=args.seed)
-    controller.reset(env, args.seed)
+    observations, infos = env.reset(seed=seed)
+    controller.reset(env, seed)
+    show = print if not args.census else (lambda *_: None)
     next_check, listed, first_ring = env.scenario.begin + args.every, False, None
+    watched = dict(w.split("=", 1) for w in args.watch)
+    reached: dict[str, float] = {}
     while env.agents:
         observations, _, _, _, infos = env.step(controller.act(observations, infos))
+        if env.agents and len(reached) < len(watched):
+            _note_arrivals(env.simulation.api, watched, reached, env.simulation.time())
         if not env.agents or env.simulation.time() < next_check:
             continue
         next_check += args.every
@@ -94,26 +142,46 @@ def main(argv: list[str] | None = None) -> int:
         )
         junctions = Counter(v["lane"][1:].rsplit("_", 2)[0] for v in stuck)
         rings = env.simulation.waiting_rings(args.stuck)
-        print(
+        show(
             f"t={env.simulation.time():.0f} s: {halting} halting, "
             f"{len(stuck)} stuck inside junctions {dict(junctions)}, "
             f"{sum(map(len, rings))} in {len(rings)} waiting ring(s)"
         )
         if rings and first_ring is None:
             lanes = sorted({api.vehicle.getLaneID(v) for ring in rings for v in ring})
-            first_ring = (env.simulation.time(), lanes)
+            vehicles = sorted(v for ring in rings for v in ring)
+            first_ring = {"time": env.simulation.time(), "lanes": lanes, "vehicles": vehicles}
             for ring in rings:
-                print("    ring:", " -> ".join(f"{v} on {api.vehicle.getLaneID(v)}" for v in ring))
+                show("    ring:", " -> ".join(f"{v} on {api.vehicle.getLaneID(v)}" for v in ring))
         if stuck and not listed:
             listed = True
             for v in stuck:
                 where = f"on {v['lane']}, standing {v['wait_s']:.0f} s"
-                print(f"    {v['vehicle']} {where}, exit {v['exit']} has room")
+                show(f"    {v['vehicle']} {where}, exit {v['exit']} has room")
     metrics = next(iter(infos.values()))["metrics"]
-    print("episode:", {k: round(metrics[k], 2) for k in ("delay", "avg_queue", "throughput", "final_queue")})
-    found = f"first at t={first_ring[0]:.0f} s on {first_ring[1]}" if first_ring else "none"
-    print(f"waiting ring: {found}")
-    return 0
+    env.close()
+    show("episode:", {k: round(metrics[k], 2) for k in ("delay", "avg_queue", "throughput", "final_queue")})
+    if first_ring:
+        where = f"first at t={first_ring['time']:.0f} s on {first_ring['lanes']}: {first_ring['vehicles']}"
+    print(f"seed {seed}: delay {metrics['delay']:.1f} s/veh, waiting ring: {where if first_ring else 'none'}")
+    if watched:
+        times = (f"{v} {watched[v]} at {reached.get(v, float('nan')):.0f}" for v in watched)
+        print("    reached:", ", ".join(times))
+    return {"ring": first_ring, "reached": reached}
+
+
+def _note_arrivals(api: object, watched: dict[str, str], reached: dict[str, float], now: float) -> None:
+    """Record ``now`` for each watched vehicle in the network whose route index has reached the
+    first occurrence of its watched edge."""
+    present = set(api.vehicle.getIDList())
+    for vehicle, edge in watched.items():
+        if vehicle in reached or vehicle not in present:
+            continue
+        route = api.vehicle.getRoute(vehicle)
+        if edge not in route:
+            raise SystemExit(f"--watch {vehicle}={edge}: its route {route} has no edge {edge}")
+        if api.vehicle.getRouteIndex(vehicle) >= route.index(edge):
+            reached[vehicle] = now
 
 
 if __name__ == "__main__":

@@ -7,6 +7,8 @@ import csv
 import subprocess
 import sys
 
+import pytest
+
 from tests.conftest import ROOT
 
 
@@ -182,3 +184,35 @@ def test_deadlock_remedies_run_tiny(tmp_path):
         and "| 60 | max_pressure |" in stdout
         and "| 60 | lqf |" in stdout
     )
+
+
+def test_fixed_offsets_run_tiny(tmp_path):
+    config = tmp_path / "tiny.sumocfg"
+    single = ROOT / "networks" / "single"
+    config.write_text(
+        "<configuration><input>"
+        f'<net-file value="{single / "single.net.xml"}"/><route-files value="{single / "P1.rou.xml"}"/>'
+        '</input><time><begin value="0"/><end value="60"/></time></configuration>'
+    )
+    stdout = _run(
+        "experiments/fixed_offsets.py", "--net", str(config), "--shift", "C", "--offsets", "0", "20",
+        "--runs", "1", "--workers", "1",
+    )  # fmt: skip
+    rows = [line.split(" | ") for line in stdout.splitlines()[1:]]
+    assert [row[0] for row in rows] == ["0", "20"] and all(row[2] == "0 of 1" for row in rows)
+
+
+COLOGNE3 = ROOT.parent / "shared" / "scenarios" / "cologne3" / "cologne3.sumocfg"
+
+
+@pytest.mark.skipif(not COLOGNE3.is_file(), reason="../shared/scenarios is absent")
+def test_junction_deadlock_census_names_the_ring_and_the_order_of_watched_vehicles():
+    """Tuned lqf on evaluation seed 100005: the ring of docs/cities.md ("Junction deadlocks"),
+    with 82062_389_0 back on -241660955#16 before 172377_426_0."""
+    stdout = _run(
+        "experiments/junction_deadlock.py", "--net", str(COLOGNE3), "--preset", "resco_unblock_id",
+        "--controller", "lqf", "--options", '{"upstream": true}', "--seed", "100005", "--census",
+        "--every", "60", "--watch", "82062_389_0=-241660955#16", "--watch", "172377_426_0=-241660955#16",
+    )  # fmt: skip
+    assert "1 of 1 runs with a ring" in stdout and "'82062_389_0': 1" in stdout
+    assert "82062_389_0 before 172377_426_0: 1 runs, with a ring" in stdout
