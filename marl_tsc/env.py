@@ -323,7 +323,7 @@ class TrafficSignalEnv(ParallelEnv):
         self.layout = AgentLayout.build(
             self.network,
             tuple(self.possible_agents),
-            [len(self.phases[a]) for a in self.possible_agents],
+            [tuple(phase.green for phase in self.phases[a]) for a in self.possible_agents],
             self.options.upstream,
         )
         self._observe = OBSERVATIONS[self.options.observation](self.layout)

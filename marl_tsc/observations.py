@@ -187,6 +187,44 @@ class QueueMovingAndPhaseObservation(Observation):
         return np.concatenate([halting, moving, phase, minutes], axis=1)
 
 
+@register_observation("queue_moving_phase_demand")
+class QueueMovingPhaseDemandObservation(QueueMovingAndPhaseObservation):
+    """``queue_moving_phase`` with what each phase would serve.
+
+    ## Description
+    After ``queue_moving_phase``'s entries, for each of the agent's phases (its actions) the
+    halting and the moving vehicles on the lanes its green serves (:attr:`AgentLayout.phase_lanes`:
+    the incoming lanes its green links leave from, and their upstream lanes under the env
+    option ``upstream``; each lane once per phase). The halting sum is the score
+    longest-queue-first picks by. Per lane, a network shared by junctions of different shapes
+    must learn each junction's lane-to-phase map from the padded lane entries; per phase, the
+    entry that matters for action p sits at the same place for every junction (phase-level
+    demand, as in MPLight and FRAP).
+
+    ## Observation Space
+    ``Box(0, inf, shape=(2 * max_lanes + 3 * max_actions + 1,), float32)``.
+
+    | index                             | meaning                                        | unit     |
+    |-----------------------------------|------------------------------------------------|----------|
+    | 0 .. 2*max_lanes + max_actions    | ``queue_moving_phase``                         |          |
+    | then max_actions entries          | halting vehicles on the lanes phase p serves   | vehicles |
+    | then max_actions entries          | moving vehicles on the lanes phase p serves    | vehicles |
+
+    Padding phases (an agent with fewer phases than ``max_actions``) read 0.
+    """
+
+    def space(self) -> spaces.Box:
+        width = 2 * self.layout.max_lanes + 3 * self.layout.max_actions + 1
+        return spaces.Box(0.0, np.inf, shape=(width,), dtype=np.float32)
+
+    def __call__(self, state: TrafficState) -> np.ndarray:
+        base = super().__call__(state)
+        served = self.layout.phase_lanes  # (n_agents, max_actions, max_lanes)
+        halting = np.einsum("apk,ak->ap", served, state.halting.astype(np.float32))
+        moving = np.einsum("apk,ak->ap", served, (state.vehicles - state.halting).astype(np.float32))
+        return np.concatenate([base, halting, moving], axis=1)
+
+
 @register_observation("queue_moving_wait_phase")
 class QueueMovingWaitAndPhaseObservation(QueueMovingAndPhaseObservation):
     """``queue_moving_phase`` with each incoming lane's waiting time.

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from marl_tsc.topology import Network
+from marl_tsc.topology import Network, SignalJunction
 
 
 @dataclass(frozen=True, eq=False)
@@ -34,6 +34,10 @@ class AgentLayout:
             outgoing lane (the lanes its controlled links lead to, sorted; padding points at
             lane 0 and is masked out).
         out_mask: shape (n_agents, max_out), bool; True where the entry is a real lane.
+        phase_lanes: shape (n_agents, max_actions, max_lanes), float32; 1 where agent a's phase
+            p serves its k-th lane: an incoming lane that one of the phase's green links leaves
+            from, or an upstream lane feeding such a lane's edge (:func:`upstream_feeds`); each
+            lane once per phase, as longest-queue-first counts them. Zero for padding.
     """
 
     agents: tuple[str, ...]
@@ -45,13 +49,19 @@ class AgentLayout:
     neighbours: np.ndarray
     out_index: np.ndarray
     out_mask: np.ndarray
+    phase_lanes: np.ndarray
 
     @classmethod
     def build(
-        cls, network: Network, agents: tuple[str, ...], n_actions: list[int], upstream: float = 0.0
+        cls,
+        network: Network,
+        agents: tuple[str, ...],
+        greens: list[tuple[frozenset[int], ...]],
+        upstream: float = 0.0,
     ) -> AgentLayout:
-        """The layout of ``agents``; ``upstream`` > 0 (metres) adds to each agent's lanes the
-        lanes that feed its approaches from up to that far upstream (:func:`upstream_lanes`)."""
+        """The layout of ``agents``, whose phases (the actions) green the link indices of
+        ``greens[a]``; ``upstream`` > 0 (metres) adds to each agent's lanes the lanes that feed
+        its approaches from up to that far upstream (:func:`upstream_lanes`)."""
         incoming = tuple(dict.fromkeys(lane for a in agents for lane in network.junctions[a].incoming_lanes))
         outgoing = sorted(
             {lane for a in agents for lane in network.junctions[a].outgoing_lanes} - set(incoming)
@@ -68,11 +78,22 @@ class AgentLayout:
         row_of = {agent: row for row, agent in enumerate(agents)}
         for row, agent in enumerate(agents):
             for link in network.junctions[agent].links:
-                upstream = network.edges[link.from_edge][0]
-                if upstream in row_of:
-                    neighbours[row, "NESW".index(link.approach)] = row_of[upstream]
-        actions = np.asarray(n_actions, dtype=np.int64)
-        return cls(agents, lanes, index, mask, actions, len(incoming), neighbours, out_index, out_mask)
+                source = network.edges[link.from_edge][0]  # the junction the link's edge comes from
+                if source in row_of:
+                    neighbours[row, "NESW".index(link.approach)] = row_of[source]
+        actions = np.asarray([len(g) for g in greens], dtype=np.int64)
+        served = np.zeros((len(agents), int(actions.max()), index.shape[1]), dtype=np.float32)
+        for row, agent in enumerate(agents):
+            junction = network.junctions[agent]
+            column = {lane: k for k, lane in enumerate((*junction.incoming_lanes, *feeding[agent]))}
+            feeds = upstream_feeds(network, agent, upstream) if upstream > 0 else {}
+            for p, green in enumerate(greens[row]):
+                lanes_served = {junction.link_at[i].from_lane for i in green}
+                for lane in (*lanes_served, *feeding_lanes(junction, green, feeds)):
+                    served[row, p, column[lane]] = 1.0
+        return cls(
+            agents, lanes, index, mask, actions, len(incoming), neighbours, out_index, out_mask, served
+        )
 
     @property
     def max_lanes(self) -> int:
@@ -121,6 +142,15 @@ def upstream_feeds(network: Network, agent: str, metres: float) -> dict[str, tup
     for edge, lane in _walk_upstream(network, agent, metres):
         feeds.setdefault(edge, []).append(lane)
     return {edge: tuple(lanes) for edge, lanes in feeds.items()}
+
+
+def feeding_lanes(
+    junction: SignalJunction, green: frozenset[int], feeds: dict[str, tuple[str, ...]]
+) -> tuple[str, ...]:
+    """The upstream lanes (``feeds``: :func:`upstream_feeds`) that feed the edges the links of
+    ``green`` (link indices) leave from: the queue behind what that green serves, each lane once."""
+    edges = dict.fromkeys(junction.link_at[index].from_edge for index in sorted(green))
+    return tuple(dict.fromkeys(lane for edge in edges for lane in feeds.get(edge, ())))
 
 
 def _walk_upstream(network: Network, agent: str, metres: float) -> list[tuple[str, str]]:

@@ -124,3 +124,39 @@ def test_baselines_count_the_lanes_feeding_the_approaches_they_serve(split_appro
         counting.check(marl_tsc.parallel_env(**kwargs))
     with pytest.raises(ControllerError, match="upstream must be true or false"):
         make_controller(name, upstream="yes")
+
+
+def test_phase_demand_counts_what_each_phase_serves_upstream_included(split_approach):
+    """Observation ``queue_moving_phase_demand``: per phase, the halting (and moving) vehicles on
+    the lanes its green serves, the feeding lanes of the approaches it serves included: the
+    halting sum is lqf's score for that phase, and the north phase's includes the queue on NM / FN."""
+    net, routes = split_approach
+    env = marl_tsc.parallel_env(
+        net=net, route_files=[routes], horizon=300, observation="queue_moving_phase_demand", upstream=200.0
+    )
+    width, phases = env.layout.max_lanes, env.layout.max_actions
+    assert env.observation_spaces["C"].shape == (2 * width + 3 * phases + 1,)
+    lqf = make_controller("lqf", upstream=True)
+    env.reset(seed=1)
+    lqf.reset(env, 1)
+    junction = env.network.junctions["C"]
+    north = [
+        p
+        for p, phase in enumerate(env.phases["C"])
+        if any(junction.link_at[i].from_edge == "MC" for i in phase.green)
+    ]
+    api, north_upstream = env.simulation.api, 0
+    while env.agents:
+        obs, _, _, _, _ = env.step({"C": 1})  # starve the north approach
+        if not env.agents:
+            break
+        base = 2 * width + phases + 1
+        halting, moving = obs["C"][base : base + phases], obs["C"][base + phases :]
+        scores = lqf._weights["C"] @ env.reading.halting.astype(float)
+        assert halting.tolist() == scores.tolist()
+        served = env.layout.phase_lanes[0] @ env.layout.gather(env.reading.vehicles - env.reading.halting)[0]
+        assert moving.tolist() == served.tolist()
+        feeding = sum(api.lane.getLastStepHaltingNumber(lane) for lane in ("NM_0", "NM_1", "FN_0", "FN_1"))
+        assert all(halting[p] >= feeding for p in north)
+        north_upstream = max(north_upstream, feeding)
+    assert north and north_upstream > 10

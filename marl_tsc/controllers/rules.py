@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from marl_tsc.controllers.base import Controller, ControllerError
-from marl_tsc.state import upstream_feeds
+from marl_tsc.state import feeding_lanes, upstream_feeds
 
 
 def _choose(scores: np.ndarray, current: int) -> int:
@@ -50,9 +50,8 @@ class _PhaseScorer(Controller):
             weights = np.zeros((len(env.phases[agent]), len(env.layout.lanes)))
             for p, phase in enumerate(env.phases[agent]):
                 self._fill(weights[p], phase.green, junction, position)
-                for edge in {junction.link_at[index].from_edge for index in phase.green}:
-                    for lane in feeds.get(edge, ()):
-                        weights[p, position[lane]] += 1.0
+                for lane in feeding_lanes(junction, phase.green, feeds):
+                    weights[p, position[lane]] += 1.0
             self._weights[agent] = weights
 
     def _fill(self, row: np.ndarray, green: frozenset[int], junction: Any, position: dict) -> None:
