@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -16,6 +17,18 @@ def _run(*args: str) -> str:
     out = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     return out.stdout
+
+
+def _tiny_config(folder: Path) -> Path:
+    """A .sumocfg of the paper intersection under P1 for 60 s, written in ``folder``."""
+    config = folder / "tiny.sumocfg"
+    single = ROOT / "networks" / "single"
+    config.write_text(
+        "<configuration><input>"
+        f'<net-file value="{single / "single.net.xml"}"/><route-files value="{single / "P1.rou.xml"}"/>'
+        '</input><time><begin value="0"/><end value="60"/></time></configuration>'
+    )
+    return config
 
 
 def test_speed_benchmark_runs_tiny(tmp_path):
@@ -161,13 +174,7 @@ def test_baseline_tuning_and_the_tuned_comparison_run_tiny(tmp_path):
 
 
 def test_deadlock_remedies_run_tiny(tmp_path):
-    config = tmp_path / "tiny.sumocfg"
-    single = ROOT / "networks" / "single"
-    config.write_text(
-        "<configuration><input>"
-        f'<net-file value="{single / "single.net.xml"}"/><route-files value="{single / "P1.rou.xml"}"/>'
-        '</input><time><begin value="0"/><end value="60"/></time></configuration>'
-    )
+    config = _tiny_config(tmp_path)
     bench = tmp_path / "bench"
     _run(
         "-m", "marl_tsc.benchmark", "--net", str(config), "--seeds", "0", "--episodes", "1", "--runs", "1",
@@ -187,13 +194,7 @@ def test_deadlock_remedies_run_tiny(tmp_path):
 
 
 def test_fixed_offsets_run_tiny(tmp_path):
-    config = tmp_path / "tiny.sumocfg"
-    single = ROOT / "networks" / "single"
-    config.write_text(
-        "<configuration><input>"
-        f'<net-file value="{single / "single.net.xml"}"/><route-files value="{single / "P1.rou.xml"}"/>'
-        '</input><time><begin value="0"/><end value="60"/></time></configuration>'
-    )
+    config = _tiny_config(tmp_path)
     stdout = _run(
         "experiments/fixed_offsets.py", "--net", str(config), "--shift", "C", "--offsets", "0", "20",
         "--runs", "1", "--workers", "1",
