@@ -237,6 +237,13 @@ def best_checkpoint(checkpoint: Path) -> Path:
     return checkpoint.with_name(f"{checkpoint.stem}.best{checkpoint.suffix}")
 
 
+def validated_checkpoint(checkpoint: Path, episode: int) -> Path:
+    """Where training keeps the model validated after ``episode`` episodes when it keeps every
+    validated model (``keep_validated``): ``model.pt`` -> ``model.ep0020.pt``."""
+    checkpoint = Path(checkpoint)
+    return checkpoint.with_name(f"{checkpoint.stem}.ep{episode:04d}{checkpoint.suffix}")
+
+
 def model_to_use(checkpoint: Path) -> Path:
     """The model to evaluate: the validation-selected one when training validated, else the
     last one."""

@@ -65,6 +65,7 @@ def training_config(
         validate_every=preset.validate_every,
         validation_runs=preset.validation_runs,
         validation_metric=preset.validation_metric,
+        keep_validated=preset.keep_validated,
         **settings,
     )
 

@@ -20,7 +20,8 @@ PRESETS_DIR = package_data("presets")
 class Preset:
     """A loaded preset: ``env`` options, ``dqn`` config, ``episodes`` of training, and model
     selection: validate every ``validate_every`` episodes on ``validation_runs`` validation
-    seeds (0: use the last model), keeping the model of the lowest mean ``validation_metric``."""
+    seeds (0: use the last model), keeping the model of the lowest mean ``validation_metric``;
+    ``keep_validated`` keeps every validated model too (:class:`marl_tsc.training.TrainConfig`)."""
 
     name: str
     path: Path
@@ -30,6 +31,7 @@ class Preset:
     validate_every: int = 0
     validation_runs: int = 5
     validation_metric: str = "avg_queue"
+    keep_validated: bool = False
 
 
 def available() -> list[str]:
@@ -52,7 +54,7 @@ def load_preset(name_or_path: str | Path) -> Preset:
     checks = {
         "env": set(OPTION_NAMES),
         "dqn": {f.name for f in fields(DQNConfig)},
-        "train": {"episodes", "validate_every", "validation_runs", "validation_metric"},
+        "train": {"episodes", "validate_every", "validation_runs", "validation_metric", "keep_validated"},
     }
     for section, allowed in checks.items():
         bad = sorted(set(data.get(section, {})) - allowed)
@@ -80,4 +82,8 @@ def load_preset(name_or_path: str | Path) -> Preset:
             f"{path}: [train] validation_metric {metric!r} is not a metric; "
             f"expected one of {list(METRIC_NAMES)}"
         )
-    return Preset(path.stem, path, dict(data.get("env", {})), config, **counts, validation_metric=metric)
+    keep = train.get("keep_validated", False)
+    if not isinstance(keep, bool):
+        raise ValueError(f"{path}: [train] keep_validated must be true or false, got {keep!r}")
+    env = dict(data.get("env", {}))
+    return Preset(path.stem, path, env, config, **counts, validation_metric=metric, keep_validated=keep)

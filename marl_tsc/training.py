@@ -27,7 +27,14 @@ import torch
 from marl_tsc.dqn import DQNConfig, epsilon, learn_step
 from marl_tsc.env import OPTION_DEFAULTS, OPTION_NAMES, TrafficSignalEnv
 from marl_tsc.files import file_digest
-from marl_tsc.learner import MODEL_OPTIONS, Learner, best_checkpoint, load_resumable, save_checkpoint
+from marl_tsc.learner import (
+    MODEL_OPTIONS,
+    Learner,
+    best_checkpoint,
+    load_resumable,
+    save_checkpoint,
+    validated_checkpoint,
+)
 from marl_tsc.rollouts import make_envs
 from marl_tsc.seeds import training_seed
 
@@ -72,6 +79,9 @@ class TrainConfig:
         validation_metric: the metric of :mod:`marl_tsc.metrics` model selection minimises:
             ``"avg_queue"`` (veh/lane; the paper studies; log column ``validation_queue``) or,
             e.g., ``"delay"`` (s/veh; the RESCO protocol; log column ``validation_delay``).
+        keep_validated: also keep every validated model, in
+            :func:`~marl_tsc.learner.validated_checkpoint` (``model.ep0020.pt``, ...), for
+            studies of model selection; it changes nothing in the training.
     """
 
     net: str = "single"
@@ -91,6 +101,7 @@ class TrainConfig:
     validate_every: int = 0
     validation_runs: int = 5
     validation_metric: str = "avg_queue"
+    keep_validated: bool = False
     overlap_learning: bool = False
     fresh_episodes: bool = True
 
@@ -164,6 +175,8 @@ def train(
                 learner.best_validation, learner.best_episode = row[column], learner.episode
                 if config.checkpoint is not None:
                     save_checkpoint(learner, best_checkpoint(config.checkpoint), extra)
+            if config.keep_validated and config.checkpoint is not None:
+                save_checkpoint(learner, validated_checkpoint(config.checkpoint, learner.episode), extra)
             if writer is not None:
                 writer.add_scalar(f"validation/{metric}", row[column], row["episode"])
         learner.log.append(row)

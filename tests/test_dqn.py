@@ -30,6 +30,7 @@ from marl_tsc.learner import (
     model_identity,
     model_to_use,
     trained_env_options,
+    validated_checkpoint,
 )
 from marl_tsc.metrics import PROFILE_KEYS, without_profile
 from marl_tsc.training import TrainConfig, train
@@ -251,7 +252,7 @@ def test_bad_checkpoint_is_named(tmp_path):
 
 
 def test_validation_keeps_the_best_model_and_leaves_training_unchanged(tmp_path):
-    def run(validate_every, out):
+    def run(validate_every, out, keep_validated=False):
         config = TrainConfig(
             net="single",
             demand="P1",
@@ -262,13 +263,21 @@ def test_validation_keeps_the_best_model_and_leaves_training_unchanged(tmp_path)
             checkpoint=out / "model.pt",
             validate_every=validate_every,
             validation_runs=2,
+            keep_validated=keep_validated,
         )
         return train(config, validate if validate_every else None)
 
     plain = run(0, tmp_path / "plain")
     checked = run(1, tmp_path / "validated")
-    sparse = run(2, tmp_path / "sparse")  # validates after episode 2 and after the last, 3
+    sparse = run(2, tmp_path / "sparse", keep_validated=True)  # validates after episode 2 and the last, 3
     assert [row["validation_queue"] is not None for row in sparse.log] == [False, True, True]
+    kept = sorted(p.name for p in (tmp_path / "sparse").glob("model.ep*.pt"))
+    assert kept == ["model.ep0002.pt", "model.ep0003.pt"]  # every validated model, no other
+    assert (
+        load_checkpoint(validated_checkpoint(tmp_path / "sparse" / "model.pt", 2))["counters"]["episode"] == 2
+    )
+    assert not list((tmp_path / "validated").glob("model.ep*.pt"))
+    assert [r["return"] for r in sparse.log] == [r["return"] for r in checked.log]  # the same training
     scores = [row["validation_queue"] for row in checked.log]
     assert all(isinstance(score, float) for score in scores)  # validated after every episode
     assert checked.best_validation == min(scores)

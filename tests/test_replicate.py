@@ -92,6 +92,11 @@ def test_bad_presets_are_named(tmp_path):
     bad.write_text("[dqn]\noptimizer = 'rmsprop'\n")
     with pytest.raises(ValueError, match="optimizer must be 'sgd' or 'adam'"):
         load_preset(bad)
+    bad.write_text("[train]\nkeep_validated = 1\n")
+    with pytest.raises(ValueError, match=r"mine.toml: \[train\] keep_validated must be true or false, got 1"):
+        load_preset(bad)
+    bad.write_text("[train]\nkeep_validated = true\n")
+    assert load_preset(bad).keep_validated and not load_preset("resco_unblock_id").keep_validated
 
 
 def test_quick_replication_on_ray_equals_the_local_pool(quick, ray_instance, tmp_path):
