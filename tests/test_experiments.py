@@ -217,3 +217,33 @@ def test_junction_deadlock_census_names_the_ring_and_the_order_of_watched_vehicl
     )  # fmt: skip
     assert "1 of 1 runs with a ring" in stdout and "'82062_389_0': 1" in stdout
     assert "82062_389_0 before 172377_426_0: 1 runs, with a ring" in stdout
+
+
+def test_model_selection_runs_tiny(tmp_path):
+    config = _tiny_config(tmp_path)
+    preset = tmp_path / "keep.toml"
+    preset.write_text(
+        "[env]\ndelta = 10\nyellow = 3\ntiming = 'fixed_step'\ntime_to_teleport = -1\nphases = 'auto'\n"
+        "[dqn]\nbatch_size = 16\n"
+        "[train]\nepisodes = 2\nvalidate_every = 1\nvalidation_runs = 1\nvalidation_metric = 'delay'\n"
+        "keep_validated = true\n"
+    )
+    bench = tmp_path / "bench"
+    _run(
+        "-m", "marl_tsc.benchmark", "--net", str(config), "--preset", str(preset), "--seeds", "0",
+        "--runs", "1", "--baselines", "max_pressure", "--no-tune", "--out", str(bench), "--no-progress",
+    )  # fmt: skip
+    assert sorted(p.name for p in (bench / "tiny" / "models" / "s0").glob("model.ep*.pt")) == [
+        "model.ep0001.pt",
+        "model.ep0002.pt",
+    ]
+    stdout = _run(
+        "experiments/selection.py", "--benchmark", str(bench / "tiny"), "--net", str(config), "--preset",
+        str(preset), "--runs", "2", "--validation-runs", "3", "--baseline", "max_pressure", "--workers", "1",
+        "--out", str(tmp_path / "selection"),
+    )  # fmt: skip
+    assert "| s0_ep001 |" in stdout and "| s0_ep002 |" in stdout
+    assert (
+        "| mean of 3 (the benchmark's) | ep00" in stdout
+        and (tmp_path / "selection" / "selection.md").exists()
+    )
