@@ -247,3 +247,43 @@ def test_model_selection_runs_tiny(tmp_path):
         "| mean of 3 (the benchmark's) | ep00" in stdout
         and (tmp_path / "selection" / "selection.md").exists()
     )
+
+
+def test_without_vehicles_runs_tiny(tmp_path):
+    single = ROOT / "networks" / "single"
+    routes = tmp_path / "few.rou.xml"
+    routes.write_text(
+        '<routes><vType id="car"/>'
+        + "".join(
+            f'<vehicle id="v{i}" type="car" depart="{5 * i}"><route edges="E-C C-W"/></vehicle>'
+            for i in range(6)
+        )
+        + "</routes>"
+    )
+    config = tmp_path / "few.sumocfg"
+    config.write_text(
+        "<configuration><input>"
+        f'<net-file value="{single / "single.net.xml"}"/><route-files value="{routes}"/>'
+        '</input><time><begin value="0"/><end value="60"/></time></configuration>'
+    )
+    bench = tmp_path / "bench"
+    _run(
+        "-m", "marl_tsc.benchmark", "--net", str(config), "--seeds", "0", "--episodes", "1", "--runs", "1",
+        "--baselines", "max_pressure", "--no-tune", "--out", str(bench), "--no-progress",
+    )  # fmt: skip
+    out = tmp_path / "without"
+    stdout = _run(
+        "experiments/without_vehicles.py", "--net", str(config), "--drop", "v1", "v4", "--benchmark",
+        str(bench / "few"), "--preset", "resco", "--baseline", "max_pressure", "--runs", "1",
+        "--workers", "1", "--out", str(out),
+    )  # fmt: skip
+    assert "| dqn_s0 |" in stdout and "| max_pressure |" in stdout
+    kept = (out / "few.rou.xml").read_text()
+    assert 'id="v1"' not in kept and 'id="v4"' not in kept and kept.count("<vehicle ") == 4
+    missing = subprocess.run(
+        [sys.executable, "experiments/without_vehicles.py", "--net", str(config), "--drop", "v9",
+         "--benchmark", str(bench / "few"), "--preset", "resco", "--out", str(tmp_path / "bad")],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert missing.returncode != 0 and "--drop: ['v9'] not in the route files" in missing.stderr
+    assert not (tmp_path / "bad").exists(), "nothing written"
