@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from marl_tsc.files import read_csv, write_text  # noqa: E402
-from marl_tsc.stats import describe  # noqa: E402
+from marl_tsc.stats import ci_text, paired_differences  # noqa: E402
 
 GRIDLOCK_DELAY = 100.0
 """s/veh: a validation check above this counts as gridlocked (docs/ablation.md, "City learner")"""
@@ -74,9 +74,8 @@ def best_baseline(folder: Path, scenario: str) -> tuple[str, dict[int, float]] |
 
 def paired_text(ours: dict[int, float], theirs: dict[int, float]) -> tuple[str, bool]:
     """'+1.2 [-0.3, +2.7]' of ours - theirs on common seeds, and whether the CI is below 0."""
-    common = sorted(set(ours) & set(theirs))
-    d = describe([ours[k] - theirs[k] for k in common])
-    return f"{d['mean']:+.1f} [{d['ci95_low']:+.1f}, {d['ci95_high']:+.1f}]", d["ci95_high"] < 0
+    d = paired_differences(ours, theirs)
+    return ci_text(d), d["ci95_high"] < 0
 
 
 def compare(variants: list[tuple[str, Path]]) -> str:

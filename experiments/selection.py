@@ -38,7 +38,7 @@ from marl_tsc.evaluation import EVALUATION_SEED, evaluate  # noqa: E402
 from marl_tsc.files import write_text  # noqa: E402
 from marl_tsc.presets import load_preset  # noqa: E402
 from marl_tsc.seeds import VALIDATION_BASE  # noqa: E402
-from marl_tsc.stats import describe  # noqa: E402
+from marl_tsc.stats import ci_text, paired_differences  # noqa: E402
 
 KEPT = re.compile(r"model\.ep(\d+)\.pt$")
 SHOWN_VALIDATION = 3  # the benchmark's validation_runs
@@ -65,9 +65,12 @@ def delays(rows: list[dict]) -> dict[str, dict[int, dict]]:
 
 
 def paired_text(ours: dict[int, dict], theirs: dict[int, dict]) -> str:
-    runs = sorted(set(ours) & set(theirs))
-    diff = describe([float(ours[r]["delay"]) - float(theirs[r]["delay"]) for r in runs])
-    return f"{diff['mean']:+.1f} [{diff['ci95_low']:+.1f}, {diff['ci95_high']:+.1f}]"
+    """Ours minus theirs in delay, run by run: mean and 95% CI."""
+    return ci_text(paired_differences(_delays(ours), _delays(theirs)))
+
+
+def _delays(rows: dict[int, dict]) -> dict[int, float]:
+    return {run: float(row["delay"]) for run, row in rows.items()}
 
 
 def main(argv: list[str] | None = None) -> int:

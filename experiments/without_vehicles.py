@@ -35,7 +35,7 @@ from marl_tsc.files import write_text  # noqa: E402
 from marl_tsc.learner import model_to_use  # noqa: E402
 from marl_tsc.presets import load_preset  # noqa: E402
 from marl_tsc.scenario import read_sumocfg  # noqa: E402
-from marl_tsc.stats import describe  # noqa: E402
+from marl_tsc.stats import ci_text, paired_differences  # noqa: E402
 
 
 def write_scenario(config: Path, drop: set[str], out: Path) -> Path:
@@ -107,8 +107,9 @@ def main(argv: list[str] | None = None) -> int:
         ringed = sum(1 for r in rows.values() if float(r["deadlocked"]) > 0)
         vs = ""
         if name != args.baseline:
-            diff = describe([float(rows[r]["delay"]) - float(baseline[r]["delay"]) for r in sorted(rows)])
-            vs = f"{diff['mean']:+.1f} [{diff['ci95_low']:+.1f}, {diff['ci95_high']:+.1f}]"
+            delays = {run: float(row["delay"]) for run, row in rows.items()}
+            reference = {run: float(row["delay"]) for run, row in baseline.items()}
+            vs = ci_text(paired_differences(delays, reference))
         lines.append(f"| {name} | {mean:.1f} | {ringed} | {vs} |")
     text = "\n".join(lines) + "\n"
     write_text(args.out / "without_vehicles.md", text)

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -55,6 +56,18 @@ def describe(values: Sequence[float]) -> dict[str, float]:
         "ci95_low": mean - half,
         "ci95_high": mean + half,
     }
+
+
+def paired_differences(ours: Mapping[Any, float], theirs: Mapping[Any, float]) -> dict[str, float]:
+    """:func:`describe` of ``ours[k] - theirs[k]`` over the keys both have (the runs or seeds of
+    common random numbers); ValueError when they have none in common."""
+    common = sorted(set(ours) & set(theirs))
+    return describe([ours[k] - theirs[k] for k in common])
+
+
+def ci_text(summary: Mapping[str, float]) -> str:
+    """``"+1.2 [-0.3, +2.7]"``: a :func:`describe` result's mean and 95% CI, signed, one decimal."""
+    return f"{summary['mean']:+.1f} [{summary['ci95_low']:+.1f}, {summary['ci95_high']:+.1f}]"
 
 
 def summarize(rows: Iterable[dict], metrics: Sequence[str], by: Sequence[str]) -> list[dict]:

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from marl_tsc.stats import describe, paired, summarize, t_quantile_975
+from marl_tsc.stats import ci_text, describe, paired, paired_differences, summarize, t_quantile_975
 
 
 def test_t_quantiles_match_tables():
@@ -50,3 +50,12 @@ def test_paired_differences_use_the_same_seeds():
     assert out["improvement_pct"] == pytest.approx(100 * 3 / 20)
     half = 4.302653 * 1.0 / math.sqrt(3)
     assert out["ci95_low"] == pytest.approx(-3.0 - half, abs=1e-4)
+
+
+def test_paired_differences_use_the_common_keys_and_print_signed():
+    diff = paired_differences({1: 3.0, 2: 5.0, 3: 1.0}, {1: 1.0, 2: 4.0, 4: 9.0})  # keys 1 and 2
+    assert diff["n"] == 2 and diff["mean"] == 1.5
+    assert ci_text(diff) == f"+1.5 [{diff['ci95_low']:+.1f}, {diff['ci95_high']:+.1f}]"
+    assert ci_text({"mean": -0.04, "ci95_low": -1.26, "ci95_high": 1.0}) == "-0.0 [-1.3, +1.0]"
+    with pytest.raises(ValueError, match="at least one value"):
+        paired_differences({1: 1.0}, {2: 1.0})
