@@ -24,7 +24,6 @@ both ways; docs/cities.md, "Junction deadlocks"). SUMO resolves it only by telep
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections import Counter
 from pathlib import Path
@@ -35,6 +34,7 @@ sys.path.insert(0, str(ROOT))
 from marl_tsc.controllers import make_controller  # noqa: E402
 from marl_tsc.env import TrafficSignalEnv  # noqa: E402
 from marl_tsc.evaluation import plan  # noqa: E402
+from marl_tsc.files import json_object  # noqa: E402
 from marl_tsc.isolation import in_fresh_simulator  # noqa: E402
 from marl_tsc.presets import load_preset  # noqa: E402
 
@@ -83,7 +83,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     options = dict(load_preset(args.preset).env)
     options["sumo_args"] = [*options.get("sumo_args", []), *args.sumo_arg]
-    settings = json.loads(args.options)
+    try:
+        settings = json_object("--options", args.options)
+    except ValueError as err:
+        raise SystemExit(str(err)) from err
     if args.checkpoint:
         settings["checkpoint"] = args.checkpoint
     found = {}

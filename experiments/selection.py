@@ -24,7 +24,6 @@ and ``selection.md`` in ``--out``.
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import statistics
 import sys
@@ -35,7 +34,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from marl_tsc.evaluation import EVALUATION_SEED, evaluate  # noqa: E402
-from marl_tsc.files import write_text  # noqa: E402
+from marl_tsc.files import json_object, write_text  # noqa: E402
 from marl_tsc.presets import load_preset  # noqa: E402
 from marl_tsc.seeds import VALIDATION_BASE  # noqa: E402
 from marl_tsc.stats import ci_text, paired_differences  # noqa: E402
@@ -56,7 +55,7 @@ def kept_models(benchmark: Path) -> dict[str, Path]:
     return found
 
 
-def delays(rows: list[dict]) -> dict[str, dict[int, dict]]:
+def rows_by_run(rows: list[dict]) -> dict[str, dict[int, dict]]:
     """controller -> run -> row."""
     table: dict[str, dict[int, dict]] = defaultdict(dict)
     for row in rows:
@@ -88,6 +87,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.validation_runs < SHOWN_VALIDATION:
         raise SystemExit(f"--validation-runs must be >= {SHOWN_VALIDATION}, got {args.validation_runs}")
 
+    try:  # every argument is checked before anything runs
+        baseline_options = json_object("--baseline-options", args.baseline_options)
+    except ValueError as err:
+        raise SystemExit(str(err)) from err
     models = kept_models(args.benchmark)
     env = load_preset(args.preset).env
     options = {name: {"controller": "dqn", "checkpoint": str(path)} for name, path in models.items()}
@@ -96,12 +99,12 @@ def main(argv: list[str] | None = None) -> int:
         args.net, None, list(models), args.validation_runs, args.out / "validation",
         seed=VALIDATION_BASE, controller_options=options, **common,
     )  # fmt: skip
-    options[args.baseline] = json.loads(args.baseline_options)
+    options[args.baseline] = baseline_options
     evaluation = evaluate(
         args.net, None, [*models, args.baseline], args.runs, args.out / "evaluation",
         seed=EVALUATION_SEED, controller_options=options, **common,
     )  # fmt: skip
-    checks, runs = delays(validation.rows), delays(evaluation.rows)
+    checks, runs = rows_by_run(validation.rows), rows_by_run(evaluation.rows)
     baseline = runs[args.baseline]
 
     def score(name: str, count: int, rule: str) -> float:

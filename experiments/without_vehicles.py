@@ -21,7 +21,6 @@ A diagnostic on a changed demand: its numbers are not the scenario's benchmark.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import xml.etree.ElementTree as ET
@@ -31,7 +30,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from marl_tsc.evaluation import evaluate  # noqa: E402
-from marl_tsc.files import write_text  # noqa: E402
+from marl_tsc.files import json_object, write_text  # noqa: E402
 from marl_tsc.learner import model_to_use  # noqa: E402
 from marl_tsc.presets import load_preset  # noqa: E402
 from marl_tsc.scenario import read_sumocfg  # noqa: E402
@@ -84,9 +83,13 @@ def main(argv: list[str] | None = None) -> int:
     }
     if not models:
         raise SystemExit(f"--benchmark: no models (models/s*/model.pt) under {args.benchmark}")
+    try:
+        baseline_options = json_object("--baseline-options", args.baseline_options)
+    except ValueError as err:
+        raise SystemExit(str(err)) from err
     config = write_scenario(args.net, set(args.drop), args.out)
     options = {name: {"controller": "dqn", "checkpoint": str(path)} for name, path in models.items()}
-    options[args.baseline] = json.loads(args.baseline_options)
+    options[args.baseline] = baseline_options
     result = evaluate(
         str(config), None, [*models, args.baseline], args.runs, args.out / "evaluation",
         env_options=load_preset(args.preset).env, controller_options=options, workers=args.workers,

@@ -78,6 +78,20 @@ _PACKAGE = Path(__file__).resolve().parent
 _SOURCE_LAYOUT = {"networks": "networks", "presets": "experiments/presets"}
 
 
+def json_object(argument: str, text: str) -> dict[str, Any]:
+    """The JSON object given on the command line to ``argument`` (e.g. a tuned baseline's options);
+    ValueError naming the argument when the text is not a JSON object."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ValueError(
+            f"{argument}: not JSON ({err}); expected an object, e.g. '{{\"upstream\": true}}'"
+        ) from err
+    if not isinstance(value, dict):
+        raise ValueError(f"{argument}: expected a JSON object, got {text!r}")
+    return value
+
+
 def package_data(name: str) -> Path:
     """The folder of shipped data ``name`` (``"networks"`` or ``"presets"``): inside the
     installed package (``marl_tsc/data/<name>``, where the wheel puts it), else in the source

@@ -10,6 +10,7 @@ import pytest
 
 import marl_tsc
 from generators.netconvert import run_netconvert
+from marl_tsc.files import json_object
 from marl_tsc.topology import NetworkFileError
 from tests.conftest import ROOT, SINGLE
 
@@ -156,3 +157,11 @@ def test_program_phase_of_the_wrong_length_names_the_light(tmp_path):
     net.write_text(text[:start] + text[start + 2 :])  # first phase: two signals short
     with pytest.raises(NetworkFileError, match=r"traffic light 'C' has a phase state of 14 signals for 16"):
         marl_tsc.parallel_env(net=str(net), demand=None, route_files=[str(SINGLE / "P1.rou.xml")])
+
+
+def test_a_json_argument_that_is_not_an_object_is_named():
+    assert json_object("--options", '{"upstream": true}') == {"upstream": True}
+    with pytest.raises(ValueError, match=r"--options: not JSON .*expected an object"):
+        json_object("--options", "{upstream: true}")
+    with pytest.raises(ValueError, match=r"--baseline-options: expected a JSON object, got '\[1\]'"):
+        json_object("--baseline-options", "[1]")
