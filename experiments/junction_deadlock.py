@@ -89,6 +89,9 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(str(err)) from err
     if args.checkpoint:
         settings["checkpoint"] = args.checkpoint
+    malformed = [w for w in args.watch if w.count("=") != 1 or not all(w.split("="))]
+    if malformed:
+        raise SystemExit(f"--watch expects VEHICLE=EDGE (e.g. 82062_389_0=-241660955#16), got {malformed}")
     found = {}
     for seed in args.seed:
         # each episode where libsumo never simulated, as evaluation runs it: the same numbers
