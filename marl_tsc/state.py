@@ -66,7 +66,8 @@ class AgentLayout:
         outgoing = sorted(
             {lane for a in agents for lane in network.junctions[a].outgoing_lanes} - set(incoming)
         )
-        feeding = {a: upstream_lanes(network, a, upstream) if upstream > 0 else () for a in agents}
+        walks = {a: _walk_upstream(network, a, upstream) if upstream > 0 else [] for a in agents}
+        feeding = {a: tuple(lane for _, lane in walks[a]) for a in agents}  # upstream_lanes, walked once
         extra = [lane for a in agents for lane in feeding[a] if lane not in incoming and lane not in outgoing]
         lanes = (*incoming, *outgoing, *dict.fromkeys(extra))
         position = {lane: i for i, lane in enumerate(lanes)}
@@ -86,7 +87,7 @@ class AgentLayout:
         for row, agent in enumerate(agents):
             junction = network.junctions[agent]
             column = {lane: k for k, lane in enumerate((*junction.incoming_lanes, *feeding[agent]))}
-            feeds = upstream_feeds(network, agent, upstream) if upstream > 0 else {}
+            feeds = _feeds_of(walks[agent])  # upstream_feeds, from the same walk
             for p, green in enumerate(greens[row]):
                 lanes_served = {junction.link_at[i].from_lane for i in green}
                 for lane in (*lanes_served, *feeding_lanes(junction, green, feeds)):
@@ -138,8 +139,13 @@ def upstream_feeds(network: Network, agent: str, metres: float) -> dict[str, tup
     """The lanes of :func:`upstream_lanes`, grouped by the incoming edge of ``agent`` they feed
     (incoming edge id -> lanes, in the order found); a lane reached from two approaches belongs
     to the first. Edges with no upstream lane within ``metres`` are left out."""
+    return _feeds_of(_walk_upstream(network, agent, metres))
+
+
+def _feeds_of(walk: list[tuple[str, str]]) -> dict[str, tuple[str, ...]]:
+    """A walk's (incoming edge, lane) pairs grouped by incoming edge, in the order found."""
     feeds: dict[str, list[str]] = {}
-    for edge, lane in _walk_upstream(network, agent, metres):
+    for edge, lane in walk:
         feeds.setdefault(edge, []).append(lane)
     return {edge: tuple(lanes) for edge, lanes in feeds.items()}
 
