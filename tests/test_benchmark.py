@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import re
@@ -230,3 +231,43 @@ def test_compare_learners_reads_benchmark_folders(benchmark_run, tmp_path):
     summary = {r["controller"]: r for r in _csv(benchmark_run / "summary.csv") if r["controller"] != "dqn"}
     best = min(summary, key=lambda name: float(summary[name]["delay_eval"]))
     assert f"/2 ({best} " in rows[0]
+
+
+# What each ablation of preset resco_unblock_id changes against it (docs/ablation.md says "one
+# change"; resco_unblock_id_sq and _wait change the reward with its scale, _wait the observation too).
+ID_ABLATION_CHANGES = {
+    "resco_unblock_id_buffer": {"dqn.buffer_size"},
+    "resco_unblock_id_demand": {"env.observation"},
+    "resco_unblock_id_ep200": {"episodes"},
+    "resco_unblock_id_keep": {"keep_validated"},
+    "resco_unblock_id_sq": {"env.reward", "dqn.reward_scale"},
+    "resco_unblock_id_val10": {"validation_runs"},
+    "resco_unblock_id_wait": {"env.reward", "env.observation", "dqn.reward_scale"},
+}
+
+
+def _preset_differences(preset, base) -> set[str]:
+    env = {f"env.{k}" for k in preset.env.keys() | base.env.keys() if preset.env.get(k) != base.env.get(k)}
+    dqn = {
+        f"dqn.{f.name}"
+        for f in dataclasses.fields(base.dqn)
+        if getattr(preset.dqn, f.name) != getattr(base.dqn, f.name)
+    }
+    train = {
+        name
+        for name in ("episodes", "validate_every", "validation_runs", "validation_metric", "keep_validated")
+        if getattr(preset, name) != getattr(base, name)
+    }
+    return env | dqn | train
+
+
+def test_each_ablation_of_the_city_preset_changes_what_it_says():
+    base = load_preset("resco_unblock_id")
+    paths = sorted((ROOT / "experiments" / "ablation_cities").glob("resco_unblock_id_*.toml"))
+    assert {p.stem for p in paths} == set(ID_ABLATION_CHANGES), "name each new ablation's change here"
+    for path in paths:
+        assert _preset_differences(load_preset(path), base) == ID_ABLATION_CHANGES[path.stem], path.name
+    assert (
+        load_preset(ROOT / "experiments" / "ablation_cities" / "resco_unblock_id_buffer.toml").dqn.buffer_size
+        == 100_000
+    )
