@@ -50,7 +50,7 @@ from marl_tsc.metrics import GRIDLOCK_QUEUE
 from marl_tsc.pipeline import EvaluationPlan, ModelJob, Study, TrainedModel, run_study, training_config
 from marl_tsc.plots import learning_curves
 from marl_tsc.presets import Preset, load_preset
-from marl_tsc.stats import paired as paired_differences
+from marl_tsc.stats import paired
 from marl_tsc.tables import markdown_table, mean_ci
 from marl_tsc.tuning import CITY_GRIDS, tune, without_upstream
 
@@ -290,10 +290,10 @@ def report(
         wall_line(study),
     ]
     for evaluation, (net, name) in zip(study.evaluations, names.items(), strict=True):
-        paired = {p["controller"]: p for p in evaluation.paired if p["metric"] == "delay"}
+        vs_reference = {p["controller"]: p for p in evaluation.paired if p["metric"] == "delay"}
         baselines = [r for r in rows if r["scenario"] == name and r["training_seed"] == ""]
         best = min(baselines, key=lambda r: r["delay_eval"])["controller"]
-        vs_best = {p["controller"]: p for p in paired_differences(evaluation.rows, ["delay"], best)}
+        vs_best = {p["controller"]: p for p in paired(evaluation.rows, ["delay"], best)}
         table = []
         for row in (r for r in rows if r["scenario"] == name):
             label = row["controller"] + (
@@ -310,7 +310,7 @@ def report(
                 [
                     label,
                     mean_ci(delay, 1),
-                    mean_ci(paired.get(key) and _as_summary(paired[key]), 1),
+                    mean_ci(vs_reference.get(key) and _as_summary(vs_reference[key]), 1),
                     mean_ci(_as_summary(vs_best[key]), 1) if row["training_seed"] != "" else "-",
                     _fmt(row["delay_best_episode"]),
                     _fmt(row["waiting_time_eval"]),
