@@ -271,3 +271,11 @@ def test_each_ablation_of_the_city_preset_changes_what_it_says():
         load_preset(ROOT / "experiments" / "ablation_cities" / "resco_unblock_id_buffer.toml").dqn.buffer_size
         == 100_000
     )
+
+
+def test_the_city_preset_is_the_ablation_it_was_chosen_from():
+    # docs/ablation.md's numbers for resco_unblock_id_buffer are resco_city's: the same settings
+    city = load_preset("resco_city")
+    chosen = load_preset(ROOT / "experiments" / "ablation_cities" / "resco_unblock_id_buffer.toml")
+    assert _preset_differences(city, chosen) == set()
+    assert _preset_differences(city, load_preset("resco_unblock_id")) == {"dqn.buffer_size"}
