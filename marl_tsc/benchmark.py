@@ -274,8 +274,9 @@ def report(
         if tuning_runs
         else "Baselines with their default options (not tuned: `--no-tune`)."
     )
+    extends = f" (extends {', '.join(f'`{b.stem}`' for b in preset.bases)})" if preset.bases else ""
     lines = [
-        f"# Benchmark: protocol `{protocol}`, learner preset `{preset.name}`",
+        f"# Benchmark: protocol `{protocol}`, learner preset `{preset.name}`{extends}",
         "",
         "Delay: time loss + departure delay per scheduled vehicle (s/veh). `delay_eval`: mean over the "
         "evaluation runs [95% CI] (common random numbers; learner: the validation-selected model of each "

@@ -1,7 +1,12 @@
 """Presets: TOML files naming the env options, the learner's hyper-parameters and the training
 budget. Shipped presets live in ``experiments/presets/`` (in an installed wheel:
 ``marl_tsc/data/presets/``) (``paper``: Table II exactly); any path
-to a ``.toml`` file works too. Unknown sections or keys are errors, named."""
+to a ``.toml`` file works too. Unknown sections or keys are errors, named.
+
+A preset may start with ``extends = "NAME"`` (a shipped preset) or ``extends = "PATH.toml"``
+(relative to the extending file): it then holds only what it changes. Its ``[env]``, ``[dqn]``
+and ``[train]`` keys replace the base's one key at a time (a list replaces the whole list); keys
+it does not name are the base's, which may extend another preset in turn."""
 
 from __future__ import annotations
 
@@ -32,36 +37,78 @@ class Preset:
     validation_runs: int = 5
     validation_metric: str = "avg_queue"
     keep_validated: bool = False
+    bases: tuple[Path, ...] = ()
+    """The files this preset ``extends``, nearest first (empty for a preset that stands alone)."""
 
 
 def available() -> list[str]:
     return sorted(p.stem for p in PRESETS_DIR.glob("*.toml"))
 
 
-def load_preset(name_or_path: str | Path) -> Preset:
-    """Load a shipped preset by name, or a preset file by path."""
+SECTIONS = ("env", "dqn", "train")
+TRAIN_KEYS = ("episodes", "validate_every", "validation_runs", "validation_metric", "keep_validated")
+
+
+def _preset_path(name_or_path: str | Path, relative_to: Path | None = None) -> Path:
+    """The file of a shipped preset's name, or a ``.toml`` path (relative to ``relative_to``)."""
     path = Path(name_or_path)
-    if path.suffix != ".toml":
-        path = PRESETS_DIR / f"{name_or_path}.toml"
-        if not path.is_file():
-            raise ValueError(
-                f"unknown preset {str(name_or_path)!r}; expected one of {available()} or a .toml path"
-            )
-    data = read_toml(path)
-    unknown = sorted(set(data) - {"env", "dqn", "train"})
+    if path.suffix == ".toml":
+        return relative_to / path if relative_to is not None and not path.is_absolute() else path
+    path = PRESETS_DIR / f"{name_or_path}.toml"
+    if not path.is_file():
+        raise ValueError(
+            f"unknown preset {str(name_or_path)!r}; expected one of {available()} or a .toml path"
+        )
+    return path
+
+
+def _check_keys(path: Path, data: dict) -> None:
+    unknown = sorted(set(data) - {"extends", *SECTIONS})
     if unknown:
-        raise ValueError(f"{path}: unknown section(s) {unknown}; expected [env], [dqn], [train]")
-    checks = {
-        "env": set(OPTION_NAMES),
-        "dqn": {f.name for f in fields(DQNConfig)},
-        "train": {"episodes", "validate_every", "validation_runs", "validation_metric", "keep_validated"},
-    }
+        raise ValueError(
+            f"{path}: unknown section(s) {unknown}; expected [env], [dqn], [train] (and extends = ...)"
+        )
+    checks = {"env": set(OPTION_NAMES), "dqn": {f.name for f in fields(DQNConfig)}, "train": set(TRAIN_KEYS)}
     for section, allowed in checks.items():
+        if not isinstance(data.get(section, {}), dict):
+            raise ValueError(f"{path}: {section} must be a [{section}] table")
         bad = sorted(set(data.get(section, {})) - allowed)
         if bad:
             raise ValueError(
                 f"{path}: unknown key(s) {bad} in [{section}]; expected some of {sorted(allowed)}"
             )
+
+
+def _read_chain(path: Path, chain: tuple[Path, ...] = ()) -> tuple[dict, tuple[Path, ...]]:
+    """``path``'s sections with every ``extends`` resolved, and the files it extends (nearest
+    first). Keys are checked per file, so an error names the file that holds the key."""
+    data = read_toml(path)
+    _check_keys(path, data)
+    if "extends" not in data:
+        return {section: dict(data.get(section, {})) for section in SECTIONS}, ()
+    base_name = data["extends"]
+    if not isinstance(base_name, str) or not base_name:
+        raise ValueError(f"{path}: extends must be a preset name or a .toml path, got {base_name!r}")
+    try:
+        base_path = _preset_path(base_name, relative_to=path.parent)
+    except ValueError as err:
+        raise ValueError(f"{path}: extends {base_name!r}: {err}") from err
+    if not base_path.is_file():
+        raise ValueError(f"{path}: extends {base_name!r}, but {base_path} is not a file")
+    seen = (*chain, path.resolve())
+    if base_path.resolve() in seen:
+        loop = " -> ".join(str(p) for p in (*seen, base_path.resolve()))
+        raise ValueError(f"{path}: extends {base_name!r}, which extends back to it: {loop}")
+    merged, bases = _read_chain(base_path, seen)
+    for section in SECTIONS:
+        merged[section].update(data.get(section, {}))
+    return merged, (base_path, *bases)
+
+
+def load_preset(name_or_path: str | Path) -> Preset:
+    """Load a shipped preset by name, or a preset file by path, with what it ``extends``."""
+    path = _preset_path(name_or_path)
+    data, bases = _read_chain(path)
     dqn = dict(data.get("dqn", {}))
     if "hidden" in dqn:
         dqn["hidden"] = tuple(dqn["hidden"])
@@ -86,4 +133,6 @@ def load_preset(name_or_path: str | Path) -> Preset:
     if not isinstance(keep, bool):
         raise ValueError(f"{path}: [train] keep_validated must be true or false, got {keep!r}")
     env = dict(data.get("env", {}))
-    return Preset(path.stem, path, env, config, **counts, validation_metric=metric, keep_validated=keep)
+    return Preset(
+        path.stem, path, env, config, **counts, validation_metric=metric, keep_validated=keep, bases=bases
+    )

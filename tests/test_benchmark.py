@@ -103,11 +103,13 @@ def test_baselines_are_tuned_on_validation_seeds_and_run_with_what_was_selected(
 def test_no_tune_runs_the_defaults(tiny_sumocfg, tmp_path):
     argv = ["--net", str(tiny_sumocfg), "--seeds", "0", "--episodes", "1", "--runs", "1"]
     argv += ["--baselines", "max_pressure", "--no-tune", "--out", str(tmp_path), "--no-progress"]
-    assert main(argv) == 0
+    assert main([*argv, "--preset", "resco_city"]) == 0
     assert not (tmp_path / "tiny" / "tuning").exists()
     options = json.loads((tmp_path / "tiny" / "eval" / "config.json").read_text())["controller_options"]
     assert "max_pressure" not in options, "its defaults"
-    assert "not tuned: `--no-tune`" in (tmp_path / "report.md").read_text()
+    report = (tmp_path / "report.md").read_text()
+    assert "not tuned: `--no-tune`" in report
+    assert "learner preset `resco_city` (extends `resco_unblock_id`, `resco_unblock`, `resco`)" in report
 
 
 def test_report_and_curves(benchmark_run):

@@ -1,0 +1,69 @@
+"""Presets that extend another preset: keys replace the base's one at a time, chains resolve,
+loops and bad bases are refused with the file named."""
+
+from pathlib import Path
+
+import pytest
+
+from marl_tsc.presets import PRESETS_DIR, available, load_preset
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_a_preset_extending_another_changes_only_what_it_names(tmp_path):
+    (tmp_path / "mine.toml").write_text(
+        'extends = "resco_unblock_id"\n[env]\nreward = "neg_wait"\n'
+        "[dqn]\nhidden = [32]\nreward_scale = 0.005\n[train]\nepisodes = 7\n"
+    )
+    mine, base = load_preset(tmp_path / "mine.toml"), load_preset("resco_unblock_id")
+    assert mine.env == {**base.env, "reward": "neg_wait"}
+    assert mine.dqn.hidden == (32,)  # a list replaces the whole list
+    assert (mine.dqn.reward_scale, mine.dqn.buffer_size) == (0.005, base.dqn.buffer_size)
+    assert (mine.episodes, mine.validate_every, mine.validation_metric) == (7, 20, "delay")
+    assert mine.name == "mine" and mine.path == tmp_path / "mine.toml"
+    chain = ("resco_unblock_id", "resco_unblock", "resco")
+    assert mine.bases == tuple(PRESETS_DIR / f"{name}.toml" for name in chain)
+    assert load_preset("resco").bases == ()
+
+
+def test_a_relative_base_is_read_beside_the_extending_file(tmp_path):
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "base.toml").write_text("[dqn]\nbatch_size = 64\ngamma = 0.9\n[train]\nepisodes = 3\n")
+    (tmp_path / "sub" / "child.toml").write_text('extends = "../base.toml"\n[dqn]\ngamma = 0.5\n')
+    child = load_preset(tmp_path / "sub" / "child.toml")
+    assert (child.dqn.batch_size, child.dqn.gamma, child.episodes) == (64, 0.5, 3)
+
+
+def test_bad_bases_are_named(tmp_path):
+    mine = tmp_path / "mine.toml"
+    mine.write_text('extends = "fast"\n')
+    with pytest.raises(ValueError, match=r"mine.toml: extends 'fast': unknown preset 'fast'"):
+        load_preset(mine)
+    mine.write_text('extends = "nowhere.toml"\n')
+    with pytest.raises(ValueError, match=r"mine.toml: extends 'nowhere.toml', but .*nowhere.toml is not a"):
+        load_preset(mine)
+    mine.write_text("extends = 3\n")
+    with pytest.raises(ValueError, match=r"mine.toml: extends must be a preset name or a .toml path, got 3"):
+        load_preset(mine)
+    mine.write_text('extends = "other.toml"\n')
+    (tmp_path / "other.toml").write_text('extends = "mine.toml"\n')
+    with pytest.raises(ValueError, match=r"other.toml: extends 'mine.toml', which extends back to it"):
+        load_preset(mine)
+    # a bad key in a base is named with the base's file, not the file that extends it
+    (tmp_path / "other.toml").write_text("[dqn]\nlearning_rat = 0.1\n")
+    with pytest.raises(ValueError, match=r"other.toml: unknown key\(s\) \['learning_rat'\] in \[dqn\]"):
+        load_preset(mine)
+    mine.write_text('extends = "resco"\ndqn = 3\n')
+    with pytest.raises(ValueError, match=r"mine.toml: dqn must be a \[dqn\] table"):
+        load_preset(mine)
+
+
+def test_every_shipped_preset_and_ablation_file_loads():
+    ablations = sorted((ROOT / "experiments" / "ablation_cities").glob("*.toml"))
+    assert len(available()) >= 6 and ablations
+    for preset in [*available(), *ablations]:
+        loaded = load_preset(preset)
+        assert loaded.episodes >= 1 and loaded.env, preset
+    # the ablation files hold only their change, on top of the preset their header names
+    for path in ablations:
+        assert 'extends = "resco' in path.read_text(), path.name
