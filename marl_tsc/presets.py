@@ -1,5 +1,6 @@
 """Presets: TOML files naming the env options, the learner's hyper-parameters and the training
-budget. Shipped presets live in ``experiments/presets/`` (in an installed wheel:
+budget. ``python -m marl_tsc.presets NAME`` prints one resolved, every key with the file it
+comes from. Shipped presets live in ``experiments/presets/`` (in an installed wheel:
 ``marl_tsc/data/presets/``) (``paper``: Table II exactly); any path
 to a ``.toml`` file works too. Unknown sections or keys are errors, named.
 
@@ -10,11 +11,15 @@ it does not name are the base's, which may extend another preset in turn."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 from marl_tsc.dqn import DQNConfig
-from marl_tsc.env import OPTION_NAMES
+from marl_tsc.env import OPTION_DEFAULTS, OPTION_NAMES
 from marl_tsc.files import package_data, read_toml
 from marl_tsc.metrics import METRIC_NAMES
 
@@ -136,3 +141,67 @@ def load_preset(name_or_path: str | Path) -> Preset:
     return Preset(
         path.stem, path, env, config, **counts, validation_metric=metric, keep_validated=keep, bases=bases
     )
+
+
+def _toml_value(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string
+    return repr(value)
+
+
+def describe(preset: Preset) -> str:
+    """``preset`` resolved, as a standalone TOML file that loads to the same settings: every
+    ``[env]`` option and ``[dqn]`` field and the ``[train]`` keys, each commented with the file
+    that sets it (``default`` where none does; an option whose default is unset is a comment)."""
+    files = (preset.path, *preset.bases)
+    raw = [read_toml(f) for f in files]
+
+    def origin(section: str, key: str) -> str:
+        named = (f.name for f, data in zip(files, raw, strict=True) if key in data.get(section, {}))
+        return next(named, "default")
+
+    train = {name: getattr(preset, name) for name in TRAIN_KEYS}
+    sections = {
+        "env": {**OPTION_DEFAULTS, **preset.env},
+        "dqn": asdict(preset.dqn),
+        "train": train,
+    }
+    chain = " <- ".join(f.name for f in reversed(files))
+    lines = [f"# preset {preset.name!r} resolved: {chain} (python -m marl_tsc.presets)"]
+    for section, values in sections.items():
+        lines += ["", f"[{section}]"]
+        for key, value in values.items():
+            where = origin(section, key)
+            if value is None:
+                lines.append(f"# {key}: unset ({where})")
+            else:
+                lines.append(f"{key} = {_toml_value(value)}  # {where}")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m marl_tsc.presets",
+        description="Print presets resolved (what they extend applied), every key with its file.",
+    )
+    parser.add_argument("preset", nargs="*", help=f"names ({', '.join(available())}) or .toml paths")
+    args = parser.parse_args(argv)
+    if not args.preset:
+        print("\n".join(available()))
+        return 0
+    for i, name in enumerate(args.preset):
+        try:
+            text = describe(load_preset(name))
+        except (ValueError, FileNotFoundError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        print(("\n" if i else "") + text, end="")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,11 +1,14 @@
 """Presets that extend another preset: keys replace the base's one at a time, chains resolve,
 loops and bad bases are refused with the file named."""
 
+import json
 from pathlib import Path
 
 import pytest
 
-from marl_tsc.presets import PRESETS_DIR, available, load_preset
+from marl_tsc.env import OPTION_DEFAULTS
+from marl_tsc.presets import PRESETS_DIR, TRAIN_KEYS, available, describe, load_preset
+from marl_tsc.presets import main as presets_main
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -67,3 +70,30 @@ def test_every_shipped_preset_and_ablation_file_loads():
     # the ablation files hold only their change, on top of the preset their header names
     for path in ablations:
         assert 'extends = "resco' in path.read_text(), path.name
+
+
+def _options(preset) -> dict:
+    """Every env option the preset resolves to, lists and tuples alike (as a run's identity)."""
+    return json.loads(json.dumps({**OPTION_DEFAULTS, **preset.env}))
+
+
+@pytest.mark.parametrize("name", available())
+def test_a_resolved_preset_is_a_standalone_file_of_the_same_settings(name, tmp_path):
+    preset = load_preset(name)
+    text = describe(preset)
+    (tmp_path / "resolved.toml").write_text(text)
+    again = load_preset(tmp_path / "resolved.toml")
+    assert again.bases == () and again.dqn == preset.dqn
+    assert _options(again) == _options(preset)
+    assert [getattr(again, k) for k in TRAIN_KEYS] == [getattr(preset, k) for k in TRAIN_KEYS]
+    if name == "resco_city":
+        assert "buffer_size = 100000  # resco_city.toml" in text
+        assert "junction_id = true  # resco_unblock_id.toml" in text and "dueling = false  # default" in text
+
+
+def test_the_presets_command(capsys):
+    assert presets_main(["resco_unblock"]) == 0
+    assert 'sumo_args = ["--ignore-junction-blocker", "60"]  # resco_unblock.toml' in capsys.readouterr().out
+    assert presets_main([]) == 0 and "resco_city" in capsys.readouterr().out.split()
+    assert presets_main(["fast"]) == 2
+    assert "error: unknown preset 'fast'" in capsys.readouterr().err
