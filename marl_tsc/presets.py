@@ -114,14 +114,14 @@ def load_preset(name_or_path: str | Path) -> Preset:
     """Load a shipped preset by name, or a preset file by path, with what it ``extends``."""
     path = _preset_path(name_or_path)
     data, bases = _read_chain(path)
-    dqn = dict(data.get("dqn", {}))
+    dqn = data["dqn"]  # _read_chain gives every section, as fresh dicts
     if "hidden" in dqn:
         dqn["hidden"] = tuple(dqn["hidden"])
     try:
         config = DQNConfig(**dqn)
     except (TypeError, ValueError) as err:
         raise ValueError(f"{path}: bad [dqn] value: {err}") from err
-    train = data.get("train", {})
+    train = data["train"]
     counts = {"episodes": 200, "validate_every": 0, "validation_runs": 5}
     for key, default in counts.items():
         value = counts[key] = train.get(key, default)
@@ -137,7 +137,7 @@ def load_preset(name_or_path: str | Path) -> Preset:
     keep = train.get("keep_validated", False)
     if not isinstance(keep, bool):
         raise ValueError(f"{path}: [train] keep_validated must be true or false, got {keep!r}")
-    env = dict(data.get("env", {}))
+    env = data["env"]
     return Preset(
         path.stem, path, env, config, **counts, validation_metric=metric, keep_validated=keep, bases=bases
     )

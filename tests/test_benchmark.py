@@ -14,7 +14,7 @@ import pytest
 
 from marl_tsc.benchmark import BASELINES, RESCO_PUBLISHED, SUMMARY_COLUMNS, main, plan_benchmark
 from marl_tsc.files import package_data, read_toml, write_csv
-from marl_tsc.presets import load_preset
+from marl_tsc.presets import TRAIN_KEYS, load_preset
 from marl_tsc.tuning import CITY_GRIDS, configurations
 from tests.conftest import ROOT, SINGLE
 
@@ -255,11 +255,7 @@ def _preset_differences(preset, base) -> set[str]:
         for f in dataclasses.fields(base.dqn)
         if getattr(preset.dqn, f.name) != getattr(base.dqn, f.name)
     }
-    train = {
-        name
-        for name in ("episodes", "validate_every", "validation_runs", "validation_metric", "keep_validated")
-        if getattr(preset, name) != getattr(base, name)
-    }
+    train = {name for name in TRAIN_KEYS if getattr(preset, name) != getattr(base, name)}
     return env | dqn | train
 
 
