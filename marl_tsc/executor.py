@@ -12,6 +12,11 @@ finishes, so callers stream results to disk. Two backends:
 
 Both retry a failed task ``retries`` times, then report it as failed (never drop it). ``fn`` and
 the tasks must pickle: module-level functions and plain data.
+
+A local worker exits within :data:`PARENT_POLL_S` seconds once the process that started its
+pool is gone: a parent stopped by ``kill`` (SIGTERM) or ``kill -9`` cannot stop its pool, and
+its workers used to finish their tasks alone, a training writing checkpoints that a restarted
+run was training at the same time.
 """
 
 from __future__ import annotations
@@ -20,6 +25,8 @@ import multiprocessing
 import os
 import re
 import socket
+import threading
+import time
 import traceback
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
@@ -32,6 +39,8 @@ from typing import Any, Protocol
 BACKENDS = ("local", "ray")
 RAY_INSTALL_HINT = "Ray is not installed: pip install 'marl_tsc[ray]' (or pip install ray)"
 CONNECT_TIMEOUT_S = 5.0
+PARENT_POLL_S = 1.0  # how often a local worker checks that its parent process still runs
+ORPHAN_EXIT_CODE = 70  # a local worker's exit status when it stops because its parent is gone
 
 
 class ExecutorError(RuntimeError):
@@ -83,6 +92,20 @@ def _raised_at(err: BaseException) -> str | None:
     return None
 
 
+def exit_with_parent(parent: int) -> None:
+    """Pool initializer: start a daemon thread that ends this worker process (status
+    :data:`ORPHAN_EXIT_CODE`) within :data:`PARENT_POLL_S` s of its parent ``parent`` (a pid)
+    ending. Its own child processes (rollout actors, the fresh-simulator helper) see their pipe
+    close and end too."""
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(ORPHAN_EXIT_CODE)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 def check_count(name: str, value: Any, low: int) -> None:
     """ValueError naming ``name`` unless ``value`` is an int >= ``low`` (counts never default)."""
     if not isinstance(value, int) or isinstance(value, bool) or value < low:
@@ -98,6 +121,8 @@ class LocalPool:
             reported as failed. A worker's death breaks the whole pool; the tasks that were in
             flight then run again one at a time on a fresh pool, so only the task whose worker
             dies spends its retries. ``Outcome.attempts`` counts the runs a task was started.
+
+    Workers end when this process ends, however it ends (:func:`exit_with_parent`).
     """
 
     def __init__(self, workers: int | None = None, retries: int = 1) -> None:
@@ -125,7 +150,9 @@ class LocalPool:
         queue = deque((task, 0, 0) for task in tasks)
         suspects: deque = deque()  # in flight when a worker died: rerun one at a time
         while queue or suspects:  # one pool, and a fresh one whenever a worker process dies
-            with ProcessPoolExecutor(max_workers=self.workers, mp_context=context) as pool:
+            with ProcessPoolExecutor(
+                self.workers, context, initializer=exit_with_parent, initargs=(os.getpid(),)
+            ) as pool:
                 pending: dict[Future, tuple[Any, int, int]] = {}
                 broken = False
                 while not broken and (pending or queue or suspects):

@@ -4,6 +4,7 @@ CSV read back, TOML read with clear errors, and where the shipped data lives."""
 from __future__ import annotations
 
 import csv
+import glob
 import hashlib
 import json
 import os
@@ -20,9 +21,11 @@ else:  # pragma: no cover - Python 3.10
 
 def atomic_write(path: Path, write: Callable[[Path], Any]) -> Path:
     """Call ``write(tmp)``, flush ``tmp`` to disk, then rename it to ``path``; a failure leaves
-    ``path`` untouched and no temporary file behind."""
+    ``path`` untouched and no temporary file behind. ``tmp`` is ``.NAME.PID.tmp`` beside
+    ``path``; one a killed writer left (``kill -9`` skips the clean-up) is removed here."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         write(tmp)
@@ -33,6 +36,32 @@ def atomic_write(path: Path, write: Callable[[Path], Any]) -> Path:
         if tmp.exists():
             tmp.unlink()
     return path
+
+
+def remove_stale_temporaries(path: Path) -> list[Path]:
+    """Remove the temporary files of ``path`` (:func:`atomic_write`'s ``.NAME.PID.tmp``) whose
+    writing process no longer runs; returns those removed. Where it cannot tell (not POSIX) it
+    keeps them."""
+    path = Path(path)
+    removed = []
+    for tmp in path.parent.glob(f".{glob.escape(path.name)}.*.tmp"):
+        pid = tmp.name[len(path.name) + 2 : -len(".tmp")]
+        if pid.isdigit() and not _process_runs(int(pid)):
+            tmp.unlink(missing_ok=True)
+            removed.append(tmp)
+    return removed
+
+
+def _process_runs(pid: int) -> bool:
+    if pid == os.getpid() or os.name != "posix":
+        return True
+    try:
+        os.kill(pid, 0)  # signal 0: only asks whether the process exists
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it exists, another user's
+        return True
+    return True
 
 
 def write_text(path: Path, text: str) -> Path:

@@ -3,14 +3,23 @@
 from __future__ import annotations
 
 import csv
+import os
 import re
+import signal
+import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
 
-from marl_tsc.executor import ExecutorError, LocalPool, check_reachable, make_executor
+from marl_tsc.executor import (
+    PARENT_POLL_S,
+    ExecutorError,
+    LocalPool,
+    check_reachable,
+    make_executor,
+)
 from marl_tsc.metrics import without_profile
 from marl_tsc.sweep import load_sweep, run_sweep
 
@@ -47,6 +56,59 @@ def test_a_task_whose_worker_dies_is_retried_on_a_fresh_pool_then_reported(tmp_p
     assert outcomes["never"].result == 0
     assert outcomes["always"].error is not None and "terminated abruptly" in outcomes["always"].error
     assert outcomes["always"].attempts >= 2  # its own deaths spend its one retry, then it is reported
+
+
+def ticks(task: str) -> str:
+    """A long task that shows it still runs: appends its pid to the file ``task`` every 0.1 s
+    for 120 s."""
+    for _ in range(1200):
+        with open(task, "a") as handle:
+            handle.write(f"{os.getpid()}\n")
+        time.sleep(0.1)
+    return task
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    stat = Path(f"/proc/{pid}/stat")  # an orphan nobody reaped yet is a zombie: ended
+    return not (stat.is_file() and stat.read_text().rpartition(")")[2].split()[0] == "Z")
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+@pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGKILL])
+def test_local_workers_end_when_their_parent_is_killed(tmp_path, stop):
+    """``kill`` (or ``kill -9``) of a sweep's process cannot stop its pool; its workers must not
+    go on alone (a restarted run would train the same models beside them)."""
+    files = [tmp_path / "a", tmp_path / "b"]
+    script = (
+        f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r})\n"
+        "from test_executor import ticks\n"
+        "from marl_tsc.executor import LocalPool\n"
+        f"for outcome in LocalPool(2).run(ticks, {[str(f) for f in files]!r}): print(outcome)\n"
+    )
+    parent = subprocess.Popen([sys.executable, "-c", script])
+    try:
+        deadline = time.monotonic() + 120
+        while not all(f.is_file() for f in files):
+            assert time.monotonic() < deadline, "the workers never started their tasks"
+            assert parent.poll() is None, "the parent ended before its tasks started"
+            time.sleep(0.2)
+        parent.send_signal(stop)
+        parent.wait(timeout=30)
+        time.sleep(PARENT_POLL_S + 2.0)
+        workers = {int(line) for f in files for line in f.read_text().split()}
+        sizes = [f.stat().st_size for f in files]
+        time.sleep(1.0)
+        assert [f.stat().st_size for f in files] == sizes, "a worker still runs its task"
+        assert not any(_running(pid) for pid in workers)
+    finally:
+        parent.kill()
+        for pid in {int(line) for f in files if f.is_file() for line in f.read_text().split()}:
+            if _running(pid):
+                os.kill(pid, signal.SIGKILL)
 
 
 @pytest.mark.parametrize("workers", [1, 2])

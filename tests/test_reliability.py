@@ -4,6 +4,8 @@ work, interrupted files recover (docs/reliability.md lists every trial)."""
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 
 import pytest
 import torch
@@ -132,6 +134,18 @@ def test_a_failed_write_leaves_the_target_and_no_temporary_file(tmp_path):
     with pytest.raises(OSError, match="disk full"):
         atomic_write(target, broken)
     assert target.read_text() == "old" and os.listdir(tmp_path) == ["model.pt"]
+
+
+@pytest.mark.skipif(os.name != "posix", reason="tells a dead writer by its pid (POSIX)")
+def test_a_temporary_file_a_killed_writer_left_is_removed_by_the_next_write(tmp_path):
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True)
+    dead = tmp_path / f".model.pt.{int(gone.stdout)}.tmp"  # what kill -9 mid-write leaves
+    alive = tmp_path / f".model.pt.{os.getppid()}.tmp"  # another process writing right now
+    other = tmp_path / f".model.prev.pt.{int(gone.stdout)}.tmp"  # another file's: not this write's
+    for tmp in (dead, alive, other):
+        tmp.write_bytes(b"")
+    atomic_write(tmp_path / "model.pt", lambda tmp: tmp.write_text("new"))
+    assert sorted(os.listdir(tmp_path)) == sorted(["model.pt", alive.name, other.name])
 
 
 def test_run_says_how_many_episodes_the_model_holds(tmp_path, capsys):
