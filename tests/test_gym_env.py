@@ -10,14 +10,6 @@ from gymnasium.utils.env_checker import check_env
 import marl_tsc
 
 
-@pytest.fixture(autouse=True)
-def _sb3_logs_in_pytests_folder(tmp_path_factory, monkeypatch):
-    """SB3's ``learn`` makes a log folder, by default ``$TMPDIR/SB3-<date>`` (one per call, left
-    behind); this puts it among pytest's temporary folders (not in ``tmp_path``, which some
-    tests check holds only what they wrote)."""
-    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path_factory.mktemp("sb3")))
-
-
 def test_the_single_agent_view_passes_gymnasiums_checker_and_equals_the_parallel_env():
     env = marl_tsc.gym_env(net="single", demand="P1", horizon=120)
     check_env(env, skip_render_check=True)
