@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import importlib.util
-import os
 from pathlib import Path
 
 import pytest
@@ -20,13 +19,9 @@ def _sb3_logs_in_pytests_folder(tmp_path_factory):
     """SB3's ``learn`` makes a log folder, by default ``$TMPDIR/SB3-<date>``, one per call, left
     behind; every call of the session (in the tests, the docs' examples and their subprocesses)
     puts it among pytest's temporary folders instead."""
-    before = os.environ.get("SB3_LOGDIR")
-    os.environ["SB3_LOGDIR"] = str(tmp_path_factory.mktemp("sb3"))
-    yield
-    if before is None:
-        del os.environ["SB3_LOGDIR"]
-    else:
-        os.environ["SB3_LOGDIR"] = before
+    with pytest.MonkeyPatch.context() as patch:  # the session-wide form of ``monkeypatch``
+        patch.setenv("SB3_LOGDIR", str(tmp_path_factory.mktemp("sb3")))
+        yield
 
 
 @pytest.fixture
