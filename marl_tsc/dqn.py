@@ -27,7 +27,6 @@ Choices the paper leaves open (its Fig. 3 is not available):
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -237,13 +236,22 @@ class ReplayBuffer:
             "steps": self.steps[slot, agent],
         }
 
+    ARRAYS = ("obs", "next_obs", "actions", "rewards", "terminated", "next_mask", "steps")
+
     def state_dict(self) -> dict[str, Any]:
-        names = ("obs", "next_obs", "actions", "rewards", "terminated", "next_mask", "steps", "pos", "full")
-        return {k: copy.deepcopy(getattr(self, k)) for k in names}
+        """A snapshot: copies of the arrays as CPU tensors, and ``pos`` and ``full``. Tensors
+        because ``torch.save`` writes a tensor's bytes as they are but pickles a numpy array:
+        for the 80-MB memory of ingolstadt7 under preset ``resco_city`` that is 0.1 s instead
+        of 1.1 s per checkpoint, and 0.06 s instead of 2.3 s to load it (BENCHMARKS.md,
+        "Checkpoints of a large replay memory")."""
+        arrays = {k: torch.from_numpy(getattr(self, k).copy()) for k in self.ARRAYS}
+        return {**arrays, "pos": self.pos, "full": self.full}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict`'s snapshot; numpy arrays (checkpoints written before the
+        tensors) load as well."""
         for key, value in state.items():
-            setattr(self, key, value)
+            setattr(self, key, value.numpy() if isinstance(value, torch.Tensor) else value)
 
 
 # -- exploration ---------------------------------------------------------------------------------

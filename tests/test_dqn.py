@@ -94,6 +94,27 @@ def test_replay_ring_wraps_around():
     assert buffer.rewards[:, 0].tolist() == [5.0, 6.0, 2.0, 3.0, 4.0]  # the two oldest overwritten
 
 
+
+def test_replay_state_is_a_snapshot_of_tensors_and_old_numpy_states_still_load():
+    buffer = ReplayBuffer(capacity=8, n_agents=2, obs_dim=3, n_actions=4)  # 4 slots of 2 agents
+    for step in range(3):
+        obs = np.full((2, 3), step, np.float32)
+        mask = np.array([[1, 1, 0, 0], [1, 1, 1, 1]], np.int8)
+        buffer.add(obs, np.array([step % 2, 1]), np.full(2, step, np.float32), obs + 1, np.zeros(2), mask)
+    state = buffer.state_dict()
+    assert all(isinstance(state[k], torch.Tensor) for k in ReplayBuffer.ARRAYS)  # saved as raw bytes
+    buffer.add(obs, np.array([0, 0]), np.full(2, 99.0, np.float32), obs, np.zeros(2), mask)
+    assert 99.0 not in state["rewards"]  # a copy: later transitions do not reach the snapshot
+
+    for saved in (state, {k: v.numpy() if isinstance(v, torch.Tensor) else v for k, v in state.items()}):
+        restored = ReplayBuffer(capacity=8, n_agents=2, obs_dim=3, n_actions=4)
+        restored.load_state_dict(saved)  # this format, and the numpy arrays of older checkpoints
+        assert (restored.pos, restored.full, len(restored)) == (3, False, 6)
+        for name in ReplayBuffer.ARRAYS:
+            array = getattr(restored, name)
+            assert isinstance(array, np.ndarray) and array.dtype == getattr(buffer, name).dtype
+        assert restored.rewards[:, 0].tolist() == [0.0, 1.0, 2.0, 0.0]
+        assert restored.next_mask[0].tolist() == mask.tolist()
 def test_replay_samples_every_agents_transitions_uniformly():
     buffer = ReplayBuffer(capacity=40, n_agents=4, obs_dim=1, n_actions=2)
     for step in range(10):
