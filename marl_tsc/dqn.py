@@ -241,9 +241,10 @@ class ReplayBuffer:
     def state_dict(self) -> dict[str, Any]:
         """A snapshot: copies of the arrays as CPU tensors, and ``pos`` and ``full``. Tensors
         because ``torch.save`` writes a tensor's bytes as they are but pickles a numpy array:
-        for the 80-MB memory of ingolstadt7 under preset ``resco_city`` that is 0.1 s instead
-        of 1.1 s per checkpoint, and 0.06 s instead of 2.3 s to load it (BENCHMARKS.md,
-        "Checkpoints of a large replay memory")."""
+        an ingolstadt7 checkpoint of preset ``resco_city`` (80 MB, its memory full) saves in
+        0.25 s instead of 0.75 s and loads in 0.07 s instead of 0.33 s
+        (``experiments/checkpoint_speed.py``; BENCHMARKS.md, "Checkpoints of a large replay
+        memory")."""
         arrays = {k: torch.from_numpy(getattr(self, k).copy()) for k in self.ARRAYS}
         return {**arrays, "pos": self.pos, "full": self.full}
 

@@ -94,7 +94,6 @@ def test_replay_ring_wraps_around():
     assert buffer.rewards[:, 0].tolist() == [5.0, 6.0, 2.0, 3.0, 4.0]  # the two oldest overwritten
 
 
-
 def test_replay_state_is_a_snapshot_of_tensors_and_old_numpy_states_still_load():
     buffer = ReplayBuffer(capacity=8, n_agents=2, obs_dim=3, n_actions=4)  # 4 slots of 2 agents
     for step in range(3):
@@ -115,6 +114,8 @@ def test_replay_state_is_a_snapshot_of_tensors_and_old_numpy_states_still_load()
             assert isinstance(array, np.ndarray) and array.dtype == getattr(buffer, name).dtype
         assert restored.rewards[:, 0].tolist() == [0.0, 1.0, 2.0, 0.0]
         assert restored.next_mask[0].tolist() == mask.tolist()
+
+
 def test_replay_samples_every_agents_transitions_uniformly():
     buffer = ReplayBuffer(capacity=40, n_agents=4, obs_dim=1, n_actions=2)
     for step in range(10):

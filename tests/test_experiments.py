@@ -99,6 +99,12 @@ def test_training_speed_runs_tiny(tmp_path):
     assert len(shares) == 3 and all(0 < share < 1 for share in shares), shares  # measured in actors too
 
 
+def test_checkpoint_speed_runs_tiny():
+    stdout = _run("experiments/checkpoint_speed.py", "--obs-dim", "5", "--agents", "2", "--buffer", "64")
+    rows = [line for line in stdout.splitlines() if line.startswith(("| tensors |", "| numpy |"))]
+    assert len(rows) == 2, stdout  # both formats written, read back and found to hold the same memory
+
+
 def test_seed_sweep_and_preset_comparison_run_tiny(tmp_path):
     for preset in ("paper", "robust"):
         config = tmp_path / f"{preset}.toml"
