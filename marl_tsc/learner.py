@@ -11,7 +11,8 @@ Checkpoint format (a ``torch.save`` dict, written atomically with fsync by
 | key          | what                                                                    |
 |--------------|-------------------------------------------------------------------------|
 | ``q``, ``target``, ``optimizer`` | state dicts of the networks and the optimiser       |
-| ``buffer``   | the replay buffer's arrays and position                                 |
+| ``buffer``   | the replay buffer's arrays (tensors; older checkpoints' numpy arrays     |
+|              | load too) and position                                                  |
 | ``rng``, ``python_rng``, ``torch_rng`` | generator states (a resumed run continues bit for bit) |
 | ``counters`` | :data:`COUNTERS`                                                        |
 | ``log``      | one row per finished training episode                                   |
