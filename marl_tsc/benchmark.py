@@ -17,7 +17,9 @@ Written under ``--out``:
 - ``summary.csv``: one row per scenario and controller (and training seed, for the learner):
   ``delay_best_episode`` (RESCO's number: the lowest delay of any training episode; learner
   rows only), ``delay_eval`` (ours: mean over the evaluation runs) with its 95% CI and median,
-  and the stopped-time family beside it (``waiting_time_eval``, ``avg_queue_eval``);
+  and the stopped-time family beside it (``waiting_time_eval``, ``avg_queue_eval``), and the
+  runs that gridlocked, that held a deadlock ring (``deadlocked_runs``) and in which env option
+  ``release_rings`` broke one (``released_runs``);
 - ``report.md``: per scenario the table with RESCO's published numbers beside ours, paired
   differences against max-pressure and against the best baseline with 95% CIs, gridlocked
   and deadlocked runs, the network programs' lowest run beside RESCO's FIXED (a calibration of the simulator),
@@ -77,6 +79,7 @@ SUMMARY_COLUMNS = (
     "throughput_eval",
     "gridlocked_runs",
     "deadlocked_runs",
+    "released_runs",
     "runs",
     "options",
 )
@@ -222,6 +225,7 @@ def summary_rows(
                 "throughput_eval": stats[(controller, "throughput")]["mean"],
                 "gridlocked_runs": sum(float(r["avg_queue"]) > GRIDLOCK_QUEUE for r in runs),
                 "deadlocked_runs": sum(float(r["deadlocked"]) > 0 for r in runs),
+                "released_runs": sum(float(r.get("released") or 0) > 0 for r in runs),
                 "runs": len(runs),
                 "options": "" if model else json.dumps(options.get(controller, {}), sort_keys=True),
             }
@@ -363,11 +367,18 @@ def report(
                 f"{r['deadlocked_runs']}/{r['runs']}"
                 for r in ringed
             )
+            released = sum(int(r["released_runs"]) for r in ringed)
             lines += [
                 "",
                 f"Deadlock rings (metric `deadlocked`: vehicles each waiting for the next) in: {counts}. "
-                "With teleports off a ring stands to the end of its run, so the means above also say "
-                "how many runs ringed; a comparison on this scenario needs runs enough to count them.",
+                + (
+                    f"Env option `release_rings` broke them (a vehicle of each ring moved on, "
+                    f"metric `released`; {released} runs), a departure from RESCO's protocol."
+                    if released
+                    else "With teleports off a ring stands to the end of its run, so the means above "
+                    "also say how many runs ringed; a comparison on this scenario needs runs enough "
+                    "to count them."
+                ),
             ]
         published = RESCO_PUBLISHED.get(name)
         if published:

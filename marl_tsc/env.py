@@ -70,6 +70,12 @@ class EnvOptions:
         junction_id: append a one-hot of the agent's index to its observation
             (:class:`marl_tsc.observations.WithJunctionId`): a junction embedding for the shared
             network. Default False.
+        release_rings: break deadlock rings (vehicles each standing behind the next, which
+            with teleports off stand to the episode's end, :meth:`marl_tsc.sim.Simulation.waiting_rings`):
+            at every ring check (every :data:`marl_tsc.metrics.DEADLOCK_CHECK_S` s, vehicles
+            standing longer than that) one vehicle of each ring jumps on along its route
+            (:meth:`marl_tsc.sim.Simulation.release_ring`; metric ``released``). Every other
+            vehicle still never teleports. A departure from RESCO's protocol; default False.
         backend: ``"libsumo"`` (in-process, the fast path; one simulation per process),
             ``"traci"`` (SUMO in its own process: several envs in one process, slower), or
             ``"auto"`` (default): libsumo, and TraCI, with a warning, when another env of this
@@ -89,6 +95,7 @@ class EnvOptions:
     timing: str = "paper"
     upstream: float = 0.0
     junction_id: bool = False
+    release_rings: bool = False
     backend: str = "auto"
 
     def __post_init__(self) -> None:
@@ -129,6 +136,8 @@ class EnvOptions:
             raise ValueError(f"option 'upstream' must be a distance >= 0 m, got {self.upstream!r}")
         if not isinstance(self.junction_id, bool):
             raise TypeError(f"option 'junction_id' must be True or False, got {self.junction_id!r}")
+        if not isinstance(self.release_rings, bool):
+            raise TypeError(f"option 'release_rings' must be True or False, got {self.release_rings!r}")
         if self.timing not in TIMINGS:
             raise ValueError(f"unknown timing {self.timing!r}; expected one of {list(TIMINGS)}")
         if self.timing == "fixed_step" and self.delta <= self.yellow:
@@ -251,7 +260,8 @@ class TrafficSignalEnv(ParallelEnv):
     - ``render_mode``: None (default), ``"human"`` or ``"rgb_array"`` (see Rendering).
     - options of :class:`EnvOptions`: ``delta``, ``yellow``, ``horizon``, ``phases``,
       ``observation``, ``reward``, ``time_to_teleport``, ``sumo_args``, ``sumo_program``,
-      ``additional_files``, ``timing``, ``upstream``, ``junction_id``, ``backend``.
+      ``additional_files``, ``timing``, ``upstream``, ``junction_id``, ``release_rings``,
+      ``backend``.
 
     libsumo holds one simulation per process: at most one env per process can be between reset
     and the end of its episode (a second raises :class:`marl_tsc.sim.SimulationAlreadyRunning`).
@@ -472,8 +482,11 @@ class TrafficSignalEnv(ParallelEnv):
         reward_values = self._reward(previous, self._state)
         rewards = {a: float(r) for a, r in zip(self.agents, reward_values, strict=True)}
         self._decisions += 1
-        if self._sim.time() >= self._next_ring_check:  # reads only: the simulation is unchanged
-            self._metrics.add_rings(self._sim.waiting_rings(DEADLOCK_CHECK_S))
+        if self._sim.time() >= self._next_ring_check:  # reads only, unless release_rings
+            rings = self._sim.waiting_rings(DEADLOCK_CHECK_S)
+            self._metrics.add_rings(rings)
+            if self.options.release_rings:
+                self._metrics.released += sum(self._sim.release_ring(r) is not None for r in rings)
             self._next_ring_check = self._sim.time() + DEADLOCK_CHECK_S
         for agent, reward in rewards.items():
             self._returns[agent] += reward

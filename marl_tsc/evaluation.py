@@ -56,6 +56,7 @@ METRICS = (
     "teleports",
     "collisions",
     "deadlocked",
+    "released",
 )
 PLOT_METRICS = ("avg_queue", "avg_wait", "time_loss", "delay")
 KEY = ("controller", "demand", "run", "seed", "model")

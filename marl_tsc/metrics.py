@@ -21,7 +21,10 @@ Definitions (per episode; "incoming lanes" are the incoming lanes of all control
 | ``deadlocked``  | vehicles in deadlock rings: the most found at any check, every      | vehicles      |
 |                 | :data:`DEADLOCK_CHECK_S` s, of vehicles standing over that long,     |               |
 |                 | each the leader of the next (:meth:`Simulation.waiting_rings`); 0:  |               |
-|                 | none formed. With teleports off a ring stands to the episode's end   |               |
+|                 | none formed. With teleports off a ring stands to the episode's end,  |               |
+|                 | unless env option ``release_rings`` breaks it                       |               |
+| ``released``    | vehicles moved on to break deadlock rings (env option               | vehicles      |
+|                 | ``release_rings``, :meth:`Simulation.release_ring`); 0 without it    |               |
 | ``seconds``     | simulated seconds                                                   | s             |
 
 Halting means speed <= 0.1 m/s (SUMO's halting threshold), the paper's queue definition.
@@ -64,6 +67,8 @@ class EpisodeMetrics:
     """the episode's per-second counts so far, summed"""
     deadlocked: int = 0
     """the most vehicles found in deadlock rings at one check so far"""
+    released: int = 0
+    """vehicles moved on so far to break deadlock rings (env option ``release_rings``)"""
 
     def add(self, totals: StepTotals) -> None:
         """Count a run of simulated seconds (:meth:`marl_tsc.sim.Simulation.advance`)."""
@@ -98,6 +103,7 @@ class EpisodeMetrics:
             "teleports": float(t.teleports),
             "collisions": float(t.collisions),
             "deadlocked": float(self.deadlocked),
+            "released": float(self.released),
             "seconds": float(t.seconds),
         }
 

@@ -34,6 +34,7 @@ VAR_TELEPORT_STARTING_VEHICLES_NUMBER = 0x75
 VAR_ARRIVED_VEHICLES_NUMBER = 0x79
 VAR_COLLIDING_VEHICLES_NUMBER = 0x80
 VAR_LOADED_VEHICLES_NUMBER = 0x71
+MOVE_TELEPORT = 1  # vehicle.moveTo's reason: a teleport (libsumo.constants.MOVE_TELEPORT)
 
 SIMULATION_VARIABLES = (
     VAR_LOADED_VEHICLES_NUMBER,
@@ -562,6 +563,47 @@ class Simulation:
                 rings.append(path[path.index(current) :])
             seen.update(path)
         return rings
+
+    def release_ring(self, ring: list[str]) -> str | None:
+        """Break one deadlock ring (:meth:`waiting_rings`) by moving one of its vehicles on,
+        as SUMO's teleport would, but this one vehicle only: the one that has stood longest
+        (ties: the larger id) jumps along its own route to the first later edge that holds no
+        vehicle of the ring and has a gap for it (its length plus two minimum gaps, metres) on
+        a lane its class may use; it lands, standing, in the middle of the widest such gap.
+        Its trip goes on (its time loss keeps counting); the vehicle behind it can then move.
+        Returns the moved vehicle's id, or None when no later edge of its route has room (the
+        ring stands until the next try)."""
+        api = self._api()
+        vehicle, lanes = api.vehicle, api.lane
+        ring_edges = {vehicle.getRoadID(v) for v in ring}
+        mover = max(ring, key=lambda v: (vehicle.getWaitingTime(v), v))
+        route, index = vehicle.getRoute(mover), vehicle.getRouteIndex(mover)
+        length, vclass = vehicle.getLength(mover), vehicle.getVehicleClass(mover)
+        need = length + 2 * vehicle.getMinGap(mover)
+        for edge in route[index + 1 :]:
+            if edge in ring_edges:
+                continue
+            widest: tuple[float, str, float] | None = None  # (gap in m, lane, front position)
+            for i in range(api.edge.getLaneNumber(edge)):
+                lane = f"{edge}_{i}"
+                allowed = lanes.getAllowed(lane)
+                if allowed and vclass not in allowed:
+                    continue
+                occupied = sorted(
+                    (vehicle.getLanePosition(v) - vehicle.getLength(v), vehicle.getLanePosition(v))
+                    for v in lanes.getLastStepVehicleIDs(lane)
+                )
+                bounds = [0.0, *(x for span in occupied for x in span), lanes.getLength(lane)]
+                for rear, front in zip(bounds[0::2], bounds[1::2], strict=True):
+                    if front - rear >= need and (widest is None or front - rear > widest[0]):
+                        widest = (front - rear, lane, (rear + front + length) / 2)
+            if widest is not None:
+                try:
+                    vehicle.moveTo(mover, widest[1], widest[2], MOVE_TELEPORT)
+                except self._errors as err:
+                    raise SimulationError(f"could not move {mover} out of a deadlock ring: {err}") from err
+                return mover
+        return None
 
     def delay(self) -> tuple[float, int]:
         """Delay so far, in the manner of the RESCO benchmark: (total seconds, vehicles); see

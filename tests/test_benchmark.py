@@ -208,7 +208,15 @@ def test_the_report_names_the_runs_with_deadlock_rings(benchmark_run, tiny_sumoc
     )
     summary = {r["controller"]: r for r in _csv(benchmark_run / "summary.csv") if r["training_seed"] == ""}
     assert summary["max_pressure"]["deadlocked_runs"] == "1" and summary["fixed"]["deadlocked_runs"] == "0"
-    first["deadlocked"] = "0.0"
+    assert summary["max_pressure"]["released_runs"] == "0" and "stands to the end of its run" in report
+    first["released"] = "1.0"  # as a run under release_rings records the ring it broke
+    write_csv(episodes, rows)
+    assert main([*argv, "--out", str(benchmark_run), "--workers", "1", "--no-progress"]) == 0
+    report = (benchmark_run / "report.md").read_text()
+    assert "Env option `release_rings` broke them (a vehicle of each ring moved on" in report
+    summary = {r["controller"]: r for r in _csv(benchmark_run / "summary.csv") if r["training_seed"] == ""}
+    assert summary["max_pressure"]["released_runs"] == "1" and summary["fixed"]["released_runs"] == "0"
+    first["deadlocked"], first["released"] = "0.0", "0.0"
     write_csv(episodes, rows)
 
 

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from marl_tsc.evaluation import episode_task, plan
+from marl_tsc.env import EnvOptions
+from marl_tsc.evaluation import METRICS, episode_task, plan
 from marl_tsc.presets import load_preset
 
 COLOGNE3 = Path(__file__).resolve().parents[2] / "shared" / "scenarios" / "cologne3" / "cologne3.sumocfg"
@@ -21,10 +22,10 @@ def test_no_deadlock_on_the_paper_intersection(make_env):
     assert metrics["deadlocked"] == 0 and metrics["final_queue"] > 10
 
 
-def _lqf_on_cologne3(seed: int) -> dict:
-    """One evaluation episode of cologne3 under tuned longest-queue-first, in the env of the
+def _lqf_on_cologne3(seed: int, preset: str = "resco_unblock_id") -> dict:
+    """One evaluation episode of cologne3 under tuned longest-queue-first, in the env of a
     city preset, as the evaluation runs it (in a fresh simulator): its row of metrics."""
-    options = load_preset("resco_unblock_id").env
+    options = load_preset(preset).env
     (task,) = plan(str(COLOGNE3), None, ["lqf"], 1, seed, options, {"lqf": {"upstream": True}})
     return episode_task(task)
 
@@ -38,3 +39,24 @@ def test_cologne3_ring_of_u_turns_counts_as_deadlocked():
     ringed, clear = _lqf_on_cologne3(100005), _lqf_on_cologne3(100000)
     assert ringed["deadlocked"] == 4 and ringed["delay"] > 60
     assert clear["deadlocked"] == 0 and clear["delay"] < 30
+    assert ringed["released"] == clear["released"] == 0  # without release_rings nothing moves
+
+
+@pytest.mark.skipif(not COLOGNE3.is_file(), reason="../shared/scenarios is absent")
+def test_release_rings_breaks_the_ring_and_leaves_other_runs_alone():
+    """Preset ``resco_city_release`` (env option ``release_rings``): the same ring of seed 100005
+    is found (4 vehicles) and one vehicle is moved on, so the hour ends near the delay of a run
+    without a ring and nearly every vehicle arrives; seed 100000, with no ring, gives the very
+    same numbers as without the option. Nothing teleports or collides."""
+    ringed, clear = (_lqf_on_cologne3(s, "resco_city_release") for s in (100005, 100000))
+    assert ringed["deadlocked"] == 4 and ringed["released"] == 1
+    assert ringed["delay"] < 30 and ringed["throughput"] > 2800
+    assert ringed["teleports"] == ringed["collisions"] == 0
+    plain = _lqf_on_cologne3(100000, "resco_city")
+    assert clear["released"] == 0
+    assert {k: clear[k] for k in METRICS} == {k: plain[k] for k in METRICS}
+
+
+def test_release_rings_must_be_a_bool():
+    with pytest.raises(TypeError, match="option 'release_rings' must be True or False"):
+        EnvOptions(release_rings="yes")
