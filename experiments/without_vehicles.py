@@ -15,12 +15,19 @@ window stay the scenario's), then evaluates every model of ``--benchmark``
 (``models/s<seed>/model.best.pt``, the validation-selected ones) and ``--baseline`` on
 ``--runs`` evaluation seeds (100000 + r) in ``--preset``'s env, and prints per controller the
 mean delay (s/veh), the runs with a ring and the paired difference to the baseline (95% CI).
-A diagnostic on a changed demand: its numbers are not the scenario's benchmark.
+A diagnostic on a changed demand: its numbers are not the scenario's benchmark. Without
+``--drop`` the scenario runs as it is: a benchmark's models against one baseline
+configuration other than the tuned one (a sensitivity check of the tuning), e.g.
+
+    python experiments/without_vehicles.py --net ../shared/scenarios/cologne3/cologne3.sumocfg \
+        --benchmark results/release/cologne3 --preset resco_city_release --baseline lqf \
+        --baseline-options '{"upstream": true}' --runs 120 --workers 2 --out results/lqf_upstream
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import sys
 import xml.etree.ElementTree as ET
@@ -66,7 +73,9 @@ def write_scenario(config: Path, drop: set[str], out: Path) -> Path:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--net", type=Path, required=True, help="the scenario (.sumocfg)")
-    parser.add_argument("--drop", nargs="+", required=True, help="vehicle ids to take out of the demand")
+    parser.add_argument(
+        "--drop", nargs="*", default=[], help="vehicle ids to take out of the demand (none: the scenario)"
+    )
     parser.add_argument("--benchmark", type=Path, required=True, help="a benchmark's scenario folder")
     parser.add_argument("--preset", required=True, help="the preset the models were trained with")
     parser.add_argument("--baseline", default="lqf")
@@ -87,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
         baseline_options = json_object("--baseline-options", args.baseline_options)
     except ValueError as err:
         raise SystemExit(str(err)) from err
-    config = write_scenario(args.net, set(args.drop), args.out)
+    config = write_scenario(args.net, set(args.drop), args.out) if args.drop else args.net
     options = {name: {"controller": "dqn", "checkpoint": str(path)} for name, path in models.items()}
     options[args.baseline] = baseline_options
     result = evaluate(
@@ -100,20 +109,22 @@ def main(argv: list[str] | None = None) -> int:
         runs.setdefault(row["controller"], {})[int(row["run"])] = row
     baseline = runs[args.baseline]
     lines = [
-        f"{args.net.name} without {', '.join(args.drop)}: {args.runs} evaluation runs",
+        f"{args.net.name} {'without ' + ', '.join(args.drop) if args.drop else 'as it is'}, preset "
+        f"{args.preset}: {args.runs} evaluation runs; {args.baseline} {json.dumps(baseline_options)}",
         "",
-        f"| controller | delay (s/veh) | runs with a ring | vs {args.baseline} |",
-        "|---|---|---|---|",
+        f"| controller | delay (s/veh) | runs with a ring | rings released | vs {args.baseline} |",
+        "|---|---|---|---|---|",
     ]
     for name, rows in runs.items():
         mean = statistics.mean(float(r["delay"]) for r in rows.values())
         ringed = sum(1 for r in rows.values() if float(r["deadlocked"]) > 0)
+        released = sum(1 for r in rows.values() if float(r["released"]) > 0)
         vs = ""
         if name != args.baseline:
             delays = {run: float(row["delay"]) for run, row in rows.items()}
             reference = {run: float(row["delay"]) for run, row in baseline.items()}
             vs = ci_text(paired_differences(delays, reference))
-        lines.append(f"| {name} | {mean:.1f} | {ringed} | {vs} |")
+        lines.append(f"| {name} | {mean:.1f} | {ringed} | {released} | {vs} |")
     text = "\n".join(lines) + "\n"
     write_text(args.out / "without_vehicles.md", text)
     print(text)

@@ -293,3 +293,10 @@ def test_without_vehicles_runs_tiny(tmp_path):
     )  # fmt: skip
     assert missing.returncode != 0 and "--drop: ['v9'] not in the route files" in missing.stderr
     assert not (tmp_path / "bad").exists(), "nothing written"
+    as_is = _run(
+        "experiments/without_vehicles.py", "--net", str(config), "--benchmark", str(bench / "few"),
+        "--preset", "resco", "--baseline", "max_pressure", "--runs", "1", "--workers", "1",
+        "--out", str(tmp_path / "as_is"),
+    )  # fmt: skip
+    assert "few.sumocfg as it is, preset resco" in as_is and "| dqn_s0 |" in as_is
+    assert not (tmp_path / "as_is" / "few.rou.xml").exists(), "the scenario's own routes, no copy"
