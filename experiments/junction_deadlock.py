@@ -16,6 +16,9 @@ next one's leader (:meth:`marl_tsc.sim.Simulation.waiting_rings`, what the metri
 ``deadlocked`` counts): a deadlock no signal can release, since none of them can move first (on
 cologne3 four vehicles on the 10.76-m edges ``241660955#13`` / ``-241660955#13``, U-turning
 both ways; docs/cities.md, "Junction deadlocks"). SUMO resolves it only by teleporting.
+Under a preset with ``release_rings`` it also lists each ring the env broke: the vehicle moved,
+from and to which lane, and whether that lane leads to the next edge of its route
+(:attr:`marl_tsc.sim.Simulation.releases`); ``--census`` counts them over the seeds.
 ``--options`` passes the controller's settings as JSON (a tuned baseline's row of
 ``tuned.json``). ``--sumo-arg`` adds SUMO options (e.g.
 ``--sumo-arg=--ignore-junction-blocker --sumo-arg=60``).
@@ -101,6 +104,14 @@ def main(argv: list[str] | None = None) -> int:
         members = Counter(v for ring in rings for v in ring["vehicles"])
         census = dict(members.most_common())
         print(f"{len(rings)} of {len(found)} runs with a ring; vehicles in rings (runs): {census}")
+        moves = [move for run in found.values() for move in run["releases"]]
+        if moves:
+            landed = dict(Counter(move["to_lane"] for move in moves).most_common())
+            leading = sum(move["leads_on"] for move in moves)
+            print(
+                f"{len(moves)} rings broken, {leading} onto a lane leading on along the route; "
+                f"landed on (moves): {landed}"
+            )
         if len(args.watch) == 2:  # which of the two watched vehicles got there first, with or without a ring
             first, second = (w.split("=")[0] for w in args.watch)
             orders = Counter(
@@ -121,8 +132,9 @@ def _order(reached: dict[str, float], first: str, second: str) -> str:
 
 def inspect_episode(job: tuple[argparse.Namespace, dict, dict, int]) -> dict:
     """One episode of the controller on SUMO seed ``seed``, checked every ``--every`` s:
-    ``ring``, the first ring found (its time, s, lanes and vehicle ids) or None, and
-    ``reached``, the time (s) each ``--watch`` vehicle first reached its edge."""
+    ``ring``, the first ring found (its time, s, lanes and vehicle ids) or None, ``reached``,
+    the time (s) each ``--watch`` vehicle first reached its edge, and ``releases``, the rings
+    the env broke (:attr:`marl_tsc.sim.Simulation.releases`; empty without ``release_rings``)."""
     args, options, settings, seed = job
     # the env options evaluation gives this controller (a program to load, a model's own options)
     (task,) = plan(args.net, None, [args.controller], 1, seed, options, {args.controller: settings})
@@ -130,6 +142,7 @@ def inspect_episode(job: tuple[argparse.Namespace, dict, dict, int]) -> dict:
     controller = make_controller(args.controller, **settings)
     observations, infos = env.reset(seed=seed)
     controller.reset(env, seed)
+    simulation = env.simulation  # the env lets go of it when the episode ends; its releases stay
     show = print if not args.census else (lambda *_: None)
     next_check, listed, first_ring = env.scenario.begin + args.every, False, None
     watched = dict(w.split("=", 1) for w in args.watch)
@@ -165,15 +178,20 @@ def inspect_episode(job: tuple[argparse.Namespace, dict, dict, int]) -> dict:
                 where = f"on {v['lane']}, standing {v['wait_s']:.0f} s"
                 show(f"    {v['vehicle']} {where}, exit {v['exit']} has room")
     metrics = next(iter(infos.values()))["metrics"]
+    releases = list(simulation.releases)
     env.close()
     show("episode:", {k: round(metrics[k], 2) for k in ("delay", "avg_queue", "throughput", "final_queue")})
     if first_ring:
         where = f"first at t={first_ring['time']:.0f} s on {first_ring['lanes']}: {first_ring['vehicles']}"
     print(f"seed {seed}: delay {metrics['delay']:.1f} s/veh, waiting ring: {where if first_ring else 'none'}")
+    for move in releases:
+        leads = "leads on" if move["leads_on"] else "does not lead to its next edge"
+        where = f"{move['vehicle']} moved from {move['from_lane']} to {move['to_lane']}"
+        print(f"    ring broken at t={move['time']:.0f} s: {where} ({leads})")
     if watched:
         times = (f"{v} {watched[v]} at {reached.get(v, float('nan')):.0f}" for v in watched)
         print("    reached:", ", ".join(times))
-    return {"ring": first_ring, "reached": reached}
+    return {"ring": first_ring, "reached": reached, "releases": releases}
 
 
 def _note_arrivals(api: object, watched: dict[str, str], reached: dict[str, float], now: float) -> None:

@@ -277,6 +277,7 @@ class Simulation:
         self._sumo: Any = None  # the libsumo module, or a TraCI connection
         self._errors: tuple[type[BaseException], ...] = (RuntimeError,)
         self.stepping_s = 0.0  # wall seconds inside SUMO's simulationStep since start() (profiling)
+        self.releases: list[dict[str, Any]] = []  # the moves of release_ring since start()
 
     # -- lifecycle ---------------------------------------------------------------------------
     def start(self) -> Simulation:
@@ -314,7 +315,7 @@ class Simulation:
         except self._errors as err:
             raise SimulationError(f"SUMO could not start with {' '.join(command)}: {err}") from err
         api = module.getConnection(label) if over_traci else module
-        self.stepping_s = 0.0
+        self.stepping_s, self.releases = 0.0, []
         if not over_traci:
             _live = self
         self._sumo = api
@@ -572,7 +573,11 @@ class Simulation:
         a lane its class may use; it lands, standing, in the middle of the widest such gap.
         Its trip goes on (its time loss keeps counting); the vehicle behind it can then move.
         Returns the moved vehicle's id, or None when no later edge of its route has room (the
-        ring stands until the next try)."""
+        ring stands until the next try). Each move is appended to :attr:`releases`: ``time``
+        (s), ``vehicle``, ``from_lane``, ``to_lane`` and ``leads_on`` (whether ``to_lane`` has a
+        connection to the edge after it on the vehicle's route; True when it lands on its last
+        edge). The widest gap decides the lane, not ``leads_on``: a vehicle landed on a lane that
+        does not lead on has to change lanes before that lane ends."""
         api = self._api()
         vehicle, lanes = api.vehicle, api.lane
         ring_edges = {vehicle.getRoadID(v) for v in ring}
@@ -580,7 +585,8 @@ class Simulation:
         route, index = vehicle.getRoute(mover), vehicle.getRouteIndex(mover)
         length, vclass = vehicle.getLength(mover), vehicle.getVehicleClass(mover)
         need = length + 2 * vehicle.getMinGap(mover)
-        for edge in route[index + 1 :]:
+        for position in range(index + 1, len(route)):
+            edge = route[position]
             if edge in ring_edges:
                 continue
             widest: tuple[float, str, float] | None = None  # (gap in m, lane, front position)
@@ -598,10 +604,24 @@ class Simulation:
                     if front - rear >= need and (widest is None or front - rear > widest[0]):
                         widest = (front - rear, lane, (rear + front + length) / 2)
             if widest is not None:
+                from_lane, to_lane = vehicle.getLaneID(mover), widest[1]
                 try:
-                    vehicle.moveTo(mover, widest[1], widest[2], MOVE_TELEPORT)
+                    vehicle.moveTo(mover, to_lane, widest[2], MOVE_TELEPORT)
                 except self._errors as err:
                     raise SimulationError(f"could not move {mover} out of a deadlock ring: {err}") from err
+                after = route[position + 1] if position + 1 < len(route) else None
+                leads_on = after is None or after in {
+                    lanes.getEdgeID(link[0]) for link in lanes.getLinks(to_lane)
+                }
+                self.releases.append(
+                    {
+                        "time": self.time(),
+                        "vehicle": mover,
+                        "from_lane": from_lane,
+                        "to_lane": to_lane,
+                        "leads_on": leads_on,
+                    }
+                )
                 return mover
         return None
 

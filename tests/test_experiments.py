@@ -225,6 +225,18 @@ def test_junction_deadlock_census_names_the_ring_and_the_order_of_watched_vehicl
     assert "82062_389_0 before 172377_426_0: 1 runs, with a ring" in stdout
 
 
+@pytest.mark.skipif(not COLOGNE3.is_file(), reason="../shared/scenarios is absent")
+def test_junction_deadlock_lists_the_ring_the_env_broke():
+    """Under ``resco_city_release`` the same ring is broken by one move (tests/test_deadlock.py):
+    147505_416_0 onto lane 0 of -241660955#12, which leads on to -241660955#10 of its route."""
+    stdout = _run(
+        "experiments/junction_deadlock.py", "--net", str(COLOGNE3), "--preset", "resco_city_release",
+        "--controller", "lqf", "--options", '{"upstream": true}', "--seed", "100005", "--census",
+    )  # fmt: skip
+    assert "1 rings broken, 1 onto a lane leading on along the route" in stdout
+    assert "147505_416_0 moved from" in stdout and "to -241660955#12_0 (leads on)" in stdout
+
+
 def test_model_selection_runs_tiny(tmp_path):
     config = _tiny_config(tmp_path)
     preset = tmp_path / "keep.toml"
