@@ -285,3 +285,10 @@ def test_the_city_preset_is_the_ablation_it_was_chosen_from():
     chosen = load_preset(ROOT / "experiments" / "ablation_cities" / "resco_unblock_id_buffer.toml")
     assert _preset_differences(city, chosen) == set()
     assert _preset_differences(city, load_preset("resco_unblock_id")) == {"dqn.buffer_size"}
+
+
+def test_the_release_keep_preset_only_keeps_the_validated_models():
+    base = load_preset("resco_city_release")
+    keep = load_preset(ROOT / "experiments" / "ablation_cities" / "resco_city_release_keep.toml")
+    assert _preset_differences(keep, base) == {"keep_validated"}
+    assert keep.keep_validated and base.env["release_rings"] is True
