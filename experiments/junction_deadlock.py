@@ -18,7 +18,9 @@ cologne3 four vehicles on the 10.76-m edges ``241660955#13`` / ``-241660955#13``
 both ways; docs/cities.md, "Junction deadlocks"). SUMO resolves it only by teleporting.
 Under a preset with ``release_rings`` it also lists each ring the env broke: the vehicle moved,
 from and to which lane, and whether that lane leads to the next edge of its route
-(:attr:`marl_tsc.sim.Simulation.releases`); ``--census`` counts them over the seeds.
+(:attr:`marl_tsc.sim.Simulation.releases`); ``--census`` counts them over the seeds, and
+counts a run in which the env broke a ring as a run with a ring, though the env's check (every
+60 s) breaks it before this script's (every ``--every`` s) can see it standing.
 ``--options`` passes the controller's settings as JSON (a tuned baseline's row of
 ``tuned.json``). ``--sumo-arg`` adds SUMO options (e.g.
 ``--sumo-arg=--ignore-junction-blocker --sumo-arg=60``).
@@ -103,7 +105,14 @@ def main(argv: list[str] | None = None) -> int:
         rings = [run["ring"] for run in found.values() if run["ring"]]
         members = Counter(v for ring in rings for v in ring["vehicles"])
         census = dict(members.most_common())
-        print(f"{len(rings)} of {len(found)} runs with a ring; vehicles in rings (runs): {census}")
+        # under release_rings the env breaks a ring at its own 60-s check, often before this
+        # script's check (every --every s) sees it standing: such a run counts as ringed too
+        released = sum(1 for run in found.values() if run["releases"] and not run["ring"])
+        seen = f" ({released} broken by the env before a check here saw them)" if released else ""
+        print(
+            f"{len(rings) + released} of {len(found)} runs with a ring{seen}; "
+            f"vehicles in rings seen standing (runs): {census}"
+        )
         moves = [move for run in found.values() for move in run["releases"]]
         if moves:
             landed = dict(Counter(move["to_lane"] for move in moves).most_common())

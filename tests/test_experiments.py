@@ -234,6 +234,8 @@ def test_junction_deadlock_lists_the_ring_the_env_broke():
         "--controller", "lqf", "--options", '{"upstream": true}', "--seed", "100005", "--census",
     )  # fmt: skip
     assert "1 rings broken, 1 onto a lane leading on along the route" in stdout
+    # the env broke it at 27180 s, before this script's check at 27300 s: the run still counts
+    assert "1 of 1 runs with a ring (1 broken by the env before a check here saw them)" in stdout
     assert "147505_416_0 moved from" in stdout and "to -241660955#12_0 (leads on)" in stdout
 
 
