@@ -570,14 +570,16 @@ class Simulation:
         as SUMO's teleport would, but this one vehicle only: the one that has stood longest
         (ties: the larger id) jumps along its own route to the first later edge that holds no
         vehicle of the ring and has a gap for it (its length plus two minimum gaps, metres) on
-        a lane its class may use; it lands, standing, in the middle of the widest such gap.
-        Its trip goes on (its time loss keeps counting); the vehicle behind it can then move.
-        Returns the moved vehicle's id, or None when no later edge of its route has room (the
-        ring stands until the next try). Each move is appended to :attr:`releases`: ``time``
-        (s), ``vehicle``, ``from_lane``, ``to_lane`` and ``leads_on`` (whether ``to_lane`` has a
-        connection to the edge after it on the vehicle's route; True when it lands on its last
-        edge). The widest gap decides the lane, not ``leads_on``: a vehicle landed on a lane that
-        does not lead on has to change lanes before that lane ends."""
+        a lane its class may use that leads on to the next edge of its route; it lands,
+        standing, in the middle of the widest such gap. As in SUMO's teleport
+        (``MSVehicleTransfer``: the lanes that continue onto the next edge, then the freest),
+        only where no lane its class may use leads on (a route SUMO would not have loaded)
+        does any such lane do. Its trip goes on (its time loss keeps counting); the vehicle
+        behind it can then move. Returns the moved vehicle's id, or None when no later edge of
+        its route has room (the ring stands until the next try). Each move is appended to
+        :attr:`releases`: ``time`` (s), ``vehicle``, ``from_lane``, ``to_lane`` and ``leads_on``
+        (whether ``to_lane`` has a connection to the edge after it on the vehicle's route; True
+        when it lands on its last edge)."""
         api = self._api()
         vehicle, lanes = api.vehicle, api.lane
         ring_edges = {vehicle.getRoadID(v) for v in ring}
@@ -589,12 +591,15 @@ class Simulation:
             edge = route[position]
             if edge in ring_edges:
                 continue
+            after = route[position + 1] if position + 1 < len(route) else None
+            usable = [
+                lane
+                for lane in (f"{edge}_{i}" for i in range(api.edge.getLaneNumber(edge)))
+                if not lanes.getAllowed(lane) or vclass in lanes.getAllowed(lane)
+            ]
+            leading = [lane for lane in usable if self._leads_to(lane, after)]
             widest: tuple[float, str, float] | None = None  # (gap in m, lane, front position)
-            for i in range(api.edge.getLaneNumber(edge)):
-                lane = f"{edge}_{i}"
-                allowed = lanes.getAllowed(lane)
-                if allowed and vclass not in allowed:
-                    continue
+            for lane in leading or usable:
                 occupied = sorted(
                     (vehicle.getLanePosition(v) - vehicle.getLength(v), vehicle.getLanePosition(v))
                     for v in lanes.getLastStepVehicleIDs(lane)
@@ -609,21 +614,22 @@ class Simulation:
                     vehicle.moveTo(mover, to_lane, widest[2], MOVE_TELEPORT)
                 except self._errors as err:
                     raise SimulationError(f"could not move {mover} out of a deadlock ring: {err}") from err
-                after = route[position + 1] if position + 1 < len(route) else None
-                leads_on = after is None or after in {
-                    lanes.getEdgeID(link[0]) for link in lanes.getLinks(to_lane)
-                }
                 self.releases.append(
                     {
                         "time": self.time(),
                         "vehicle": mover,
                         "from_lane": from_lane,
                         "to_lane": to_lane,
-                        "leads_on": leads_on,
+                        "leads_on": to_lane in leading,
                     }
                 )
                 return mover
         return None
+
+    def _leads_to(self, lane: str, edge: str | None) -> bool:
+        """Whether ``lane`` has a connection onto ``edge`` (True for None: the route ends)."""
+        api = self._api()
+        return edge is None or edge in {api.lane.getEdgeID(link[0]) for link in api.lane.getLinks(lane)}
 
     def delay(self) -> tuple[float, int]:
         """Delay so far, in the manner of the RESCO benchmark: (total seconds, vehicles); see

@@ -6,9 +6,11 @@ from pathlib import Path
 
 import pytest
 
+from generators.netconvert import run_netconvert
 from marl_tsc.env import EnvOptions
 from marl_tsc.evaluation import METRICS, episode_task, plan
 from marl_tsc.presets import load_preset
+from marl_tsc.sim import SimConfig, Simulation
 
 COLOGNE3 = Path(__file__).resolve().parents[2] / "shared" / "scenarios" / "cologne3" / "cologne3.sumocfg"
 
@@ -60,3 +62,55 @@ def test_release_rings_breaks_the_ring_and_leaves_other_runs_alone():
 def test_release_rings_must_be_a_bool():
     with pytest.raises(TypeError, match="option 'release_rings' must be True or False"):
         EnvOptions(release_rings="yes")
+
+
+@pytest.fixture(scope="module")
+def fork_net(tmp_path_factory):
+    """a -> b -> c, then straight to d or left to e. Edge bc (2 lanes, 100 m): only lane 0
+    continues to cd, only lane 1 to ce."""
+    folder = tmp_path_factory.mktemp("fork")
+    nodes = {"a": (0, 0), "b": (100, 0), "c": (200, 0), "d": (300, 0), "e": (200, 100)}
+    (folder / "n.nod.xml").write_text(
+        "<nodes>" + "".join(f'<node id="{k}" x="{x}" y="{y}"/>' for k, (x, y) in nodes.items()) + "</nodes>"
+    )
+    lanes = {"ab": 1, "bc": 2, "cd": 1, "ce": 1}
+    (folder / "n.edg.xml").write_text(
+        "<edges>"
+        + "".join(f'<edge id="{e}" from="{e[0]}" to="{e[1]}" numLanes="{n}"/>' for e, n in lanes.items())
+        + "</edges>"
+    )
+    (folder / "n.con.xml").write_text(
+        '<connections><connection from="bc" to="cd" fromLane="0" toLane="0"/>'
+        '<connection from="bc" to="ce" fromLane="1" toLane="0"/></connections>'
+    )
+    net = folder / "n.net.xml"
+    run_netconvert({k: folder / f"n.{k[:3]}.xml" for k in ("nodes", "edges", "connections")}, net)
+    routes = folder / "n.rou.xml"
+    routes.write_text(  # v drives a-b-c-d; a parked car halves lane bc_0, so bc_1 has the wider gap
+        '<routes><vType id="car" length="5" minGap="2.5"/>'
+        '<vehicle id="blocker" type="car" depart="0" departLane="0" departPos="50">'
+        '<route edges="bc cd"/><stop lane="bc_0" endPos="55" duration="1000"/></vehicle>'
+        '<vehicle id="v" type="car" depart="0" departPos="10"><route edges="ab bc cd"/></vehicle>'
+        "</routes>"
+    )
+    return net, routes
+
+
+def test_a_released_vehicle_lands_on_a_lane_that_leads_on(fork_net):
+    """As SUMO's teleport does, the move keeps to the lanes that continue along the route: v
+    lands on bc_0 (to cd), not on bc_1 (to ce) with its wider gap, and drives on to d."""
+    net, routes = fork_net
+    with Simulation(SimConfig(net, (routes,), seed=0, lanes=())) as sim:
+        api = sim.api
+        sim.step()
+        assert api.vehicle.getRoadID("v") == "ab" and api.vehicle.getLaneID("blocker") == "bc_0"
+        assert sim.release_ring(["v"]) == "v"
+        (move,) = sim.releases
+        assert move["from_lane"] == "ab_0" and move["to_lane"] == "bc_0" and move["leads_on"]
+        sim.step()
+        assert api.vehicle.getLaneID("v") == "bc_0"
+        roads = set()
+        for _ in range(60):
+            sim.step()
+            roads |= {api.vehicle.getRoadID("v")} if "v" in api.vehicle.getIDList() else set()
+        assert "cd" in roads and "ce" not in roads and "v" not in api.vehicle.getIDList()
