@@ -16,8 +16,9 @@ Definitions (per episode; "incoming lanes" are the incoming lanes of all control
 | ``throughput``  | vehicles that reached their destination                             | vehicles      |
 | ``departed``    | vehicles that entered the network                                   | vehicles      |
 | ``final_queue`` | halting vehicles on incoming lanes at the last second (gridlock)    | vehicles      |
-| ``teleports``   | vehicles SUMO teleported (none when teleports are off, the default) | vehicles      |
-| ``collisions``  | vehicles in collisions                                              | vehicles      |
+| ``teleports``   | vehicles SUMO teleported. With teleports off (the default) only     | vehicles      |
+|                 | after a collision: SUMO's ``--collision.action teleport`` default    |               |
+| ``collisions``  | vehicles in collisions (two per collision)                          | vehicles      |
 | ``deadlocked``  | vehicles in deadlock rings: the most found at any check, every      | vehicles      |
 |                 | :data:`DEADLOCK_CHECK_S` s, of vehicles standing over that long,     |               |
 |                 | each the leader of the next (:meth:`Simulation.waiting_rings`); 0:  |               |
