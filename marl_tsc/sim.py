@@ -570,16 +570,16 @@ class Simulation:
         as SUMO's teleport would, but this one vehicle only: the one that has stood longest
         (ties: the larger id) jumps along its own route to the first later edge that holds no
         vehicle of the ring and has a gap for it (its length plus two minimum gaps, metres) on
-        a lane its class may use that leads on to the next edge of its route; it lands,
-        standing, in the middle of the widest such gap. As in SUMO's teleport
-        (``MSVehicleTransfer``: the lanes that continue onto the next edge, then the freest),
-        only where no lane its class may use leads on (a route SUMO would not have loaded)
-        does any such lane do. Its trip goes on (its time loss keeps counting); the vehicle
-        behind it can then move. Returns the moved vehicle's id, or None when no later edge of
-        its route has room (the ring stands until the next try). Each move is appended to
-        :attr:`releases`: ``time`` (s), ``vehicle``, ``from_lane``, ``to_lane`` and ``leads_on``
-        (whether ``to_lane`` has a connection to the edge after it on the vehicle's route; True
-        when it lands on its last edge)."""
+        a lane its class may use that leads on to the next edge of its route, as SUMO's
+        teleport chooses (``MSVehicleTransfer``: the lanes that continue onto the next edge,
+        then the freest); it lands, standing, in the middle of the widest such gap. Only on an
+        edge where none of the lanes its class may use leads on (a route SUMO would not have
+        loaded) may it land on any of them. Its trip goes on (its time loss keeps counting);
+        the vehicle behind it can then move. Returns the moved vehicle's id, or None when no
+        later edge of its route has room (the ring stands until the next try). Each move is
+        appended to :attr:`releases`: ``time`` (s), ``vehicle``, ``from_lane``, ``to_lane`` and
+        ``leads_on`` (whether ``to_lane`` has a connection to the edge after it on the vehicle's
+        route; True when it lands on its last edge)."""
         api = self._api()
         vehicle, lanes = api.vehicle, api.lane
         ring_edges = {vehicle.getRoadID(v) for v in ring}
