@@ -592,11 +592,9 @@ class Simulation:
             if edge in ring_edges:
                 continue
             after = route[position + 1] if position + 1 < len(route) else None
-            usable = [
-                lane
-                for lane in (f"{edge}_{i}" for i in range(api.edge.getLaneNumber(edge)))
-                if not lanes.getAllowed(lane) or vclass in lanes.getAllowed(lane)
-            ]
+            edge_lanes = (f"{edge}_{i}" for i in range(api.edge.getLaneNumber(edge)))
+            allowed = {lane: lanes.getAllowed(lane) for lane in edge_lanes}  # () = every class
+            usable = [lane for lane, classes in allowed.items() if not classes or vclass in classes]
             leading = [lane for lane in usable if self._leads_to(lane, after)]
             widest: tuple[float, str, float] | None = None  # (gap in m, lane, front position)
             for lane in leading or usable:
