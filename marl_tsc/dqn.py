@@ -159,6 +159,33 @@ class QNetwork(nn.Module):
         return self.value(features) + advantage - advantage.mean(dim=-1, keepdim=True)
 
 
+class MeanQNetwork(nn.Module):
+    """A snapshot ensemble: the mean of its members' Q-values, (..., n_actions) as each member's.
+
+    The members are :class:`QNetwork` s of one shape (one training's validated models), so the
+    ensemble reads the same observations and masks as one of them; acting greedily on the mean
+    smooths the checkpoint-to-checkpoint swings of one training (Huang et al. 2017, "Snapshot
+    Ensembles").
+    """
+
+    def __init__(self, members: list[QNetwork]) -> None:
+        super().__init__()
+        if not members:
+            raise ValueError("a snapshot ensemble needs at least one member")
+        shapes = {(m.obs_dim, m.n_actions, m.n_agents) for m in members}
+        if len(shapes) > 1:
+            raise ValueError(f"ensemble members differ in (obs_dim, n_actions, n_agents): {sorted(shapes)}")
+        self.members = nn.ModuleList(members)
+        self.obs_dim, self.n_actions, self.n_agents = (
+            members[0].obs_dim,
+            members[0].n_actions,
+            members[0].n_agents,
+        )
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return torch.stack([member(obs) for member in self.members]).mean(dim=0)
+
+
 def q_rows(q_network: nn.Module, obs: torch.Tensor) -> torch.Tensor:
     """Q-values (n, n_actions) of observation rows (n, obs_dim). A per-agent network reads the
     rows as agents in the env's order, repeated (n a multiple of its n_agents: several envs'

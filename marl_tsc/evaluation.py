@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 from marl_tsc import scenario as scenarios
 from marl_tsc.controllers import CONTROLLERS, Controller, ControllerError, DQNController, make_controller
@@ -38,7 +39,6 @@ from marl_tsc.episode import run_episode
 from marl_tsc.executor import Outcome, make_executor
 from marl_tsc.files import output_folder, write_csv, write_json, write_text
 from marl_tsc.isolation import in_fresh_simulator
-from marl_tsc.learner import Learner
 from marl_tsc.plots import box_plots
 from marl_tsc.seeds import EVALUATION_BASE, validation_seed
 from marl_tsc.stats import paired, summarize
@@ -323,8 +323,15 @@ def _drop_other_models(path: Path, rows: list[dict], models: dict[str, str]) -> 
     return kept
 
 
-def validate(learner: Learner, env_kwargs: dict[str, Any], runs: int, metric: str = "avg_queue") -> float:
-    """Mean ``metric`` (default ``avg_queue``, veh/lane) of the learner's greedy policy over
+def validate(
+    q_network: torch.nn.Module,
+    obs_scale: float,
+    env_kwargs: dict[str, Any],
+    runs: int,
+    metric: str = "avg_queue",
+) -> float:
+    """Mean ``metric`` (default ``avg_queue``, veh/lane) of the greedy policy of ``q_network``
+    (a learner's ``q``, or a snapshot ensemble; it reads observations times ``obs_scale``) over
     validation runs 0 .. runs-1 (:func:`marl_tsc.seeds.validation_seed`, disjoint from
     evaluation seeds).
 
@@ -333,7 +340,7 @@ def validate(learner: Learner, env_kwargs: dict[str, Any], runs: int, metric: st
     depend on what the training process simulated before; the controller has its own generator,
     so the training's random draws are unchanged. The :data:`marl_tsc.training.Validate`
     function of model selection."""
-    controller = DQNController.from_network(learner.q, learner.config.obs_scale)
+    controller = DQNController.from_network(q_network, obs_scale)
     jobs = [(controller, env_kwargs, validation_seed(r)) for r in range(runs)]
     return float(np.mean([in_fresh_simulator(_fresh_episode, job)[0][metric] for job in jobs]))
 

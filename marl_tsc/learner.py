@@ -18,6 +18,10 @@ Checkpoint format (a ``torch.save`` dict, written atomically with fsync by
 | ``log``      | one row per finished training episode                                   |
 | ``config``   | the :class:`~marl_tsc.dqn.DQNConfig` as a dict                          |
 | ``shape``    | ``obs_dim``, ``n_actions``, ``n_agents``                                |
+| ``snapshots`` | the Q-network state dicts of the last validated models, as            |
+|              | ``(episode, state dict)``, when the training builds a snapshot ensemble  |
+| ``ensemble`` | only in an ensemble's checkpoint (:func:`save_ensemble`): its members'  |
+|              | Q-network state dicts; the model is their mean (:func:`q_network`)       |
 | ``extra``    | ``train``: the training run (scenario, seed, env options as given);      |
 |              | ``env``: the values of :data:`MODEL_OPTIONS` the model was trained with  |
 
@@ -41,7 +45,15 @@ from typing import Any
 import numpy as np
 import torch
 
-from marl_tsc.dqn import DQNConfig, QNetwork, ReplayBuffer, epsilon, make_optimizer, select_actions
+from marl_tsc.dqn import (
+    DQNConfig,
+    MeanQNetwork,
+    QNetwork,
+    ReplayBuffer,
+    epsilon,
+    make_optimizer,
+    select_actions,
+)
 from marl_tsc.files import atomic_write
 
 MODEL_OPTIONS = ("observation", "reward", "delta", "yellow", "phases", "timing", "upstream", "junction_id")
@@ -96,6 +108,7 @@ class Learner:
         self.best_validation = math.inf  # lowest mean validation queue so far (veh/lane)
         self.best_episode = 0  # episodes trained when that model was saved
         self.log: list[dict] = []
+        self.snapshots: list[tuple[int, dict[str, torch.Tensor]]] = []  # (episode, Q state dict)
 
     @property
     def shape(self) -> dict[str, int]:
@@ -117,6 +130,7 @@ class Learner:
             "torch_rng": torch.get_rng_state(),
             "counters": {k: getattr(self, k) for k in COUNTERS},
             "log": copy.deepcopy(self.log),
+            "snapshots": copy.deepcopy(self.snapshots),
             "config": asdict(self.config),
             "shape": self.shape,
         }
@@ -132,6 +146,7 @@ class Learner:
         for key, value in state["counters"].items():
             setattr(self, key, value)
         self.log = list(state["log"])
+        self.snapshots = [(int(episode), q) for episode, q in state.get("snapshots", [])]
 
 
 def previous_checkpoint(checkpoint: Path) -> Path:
@@ -154,6 +169,40 @@ def save_checkpoint(
             os.replace(path, previous_checkpoint(path))
 
     return atomic_write(path, write)
+
+
+def save_ensemble(learner: Learner, members: list[dict[str, torch.Tensor]], path: Path, extra: dict) -> Path:
+    """Write the learner's state as :func:`save_checkpoint` does, with ``ensemble``: the Q-network
+    state dicts whose mean is the model (a snapshot ensemble); ``q`` stays the learner's own."""
+
+    def write(tmp: Path) -> None:
+        torch.save({**learner.state_dict(), "ensemble": list(members), "extra": extra}, tmp)
+
+    return atomic_write(Path(path), write)
+
+
+def q_network(state: dict[str, Any]) -> QNetwork | MeanQNetwork:
+    """The model of a checkpoint, in eval mode: its Q-network, or the mean of its ensemble's
+    members (:func:`save_ensemble`). Maps observations (n, obs_dim) to Q-values (n, n_actions)
+    as :func:`marl_tsc.dqn.q_rows` reads them."""
+    shape, config = state["shape"], state["config"]
+    per_agent = shape["n_agents"] if config.get("independent", False) else None
+
+    def network(weights: dict[str, torch.Tensor]) -> QNetwork:
+        net = QNetwork(
+            shape["obs_dim"],
+            shape["n_actions"],
+            tuple(config["hidden"]),
+            config.get("dueling", False),
+            per_agent,
+        )
+        net.load_state_dict(weights)
+        return net
+
+    model = (
+        MeanQNetwork([network(w) for w in state["ensemble"]]) if "ensemble" in state else network(state["q"])
+    )
+    return model.eval()
 
 
 def load_resumable(path: Path) -> dict[str, Any] | None:
@@ -218,13 +267,15 @@ def trained_env_options(state: dict[str, Any]) -> dict[str, Any]:
 
 
 def model_identity(state: dict[str, Any]) -> str:
-    """The identity of a checkpoint's model: SHA-256 (16 hex digits) of its Q-network weights,
-    network settings and trained env options. Two checkpoints of one model hash alike wherever
-    they were written (evaluation rows are keyed by it)."""
+    """The identity of a checkpoint's model: SHA-256 (16 hex digits) of its Q-network weights
+    (an ensemble's: its members', in order), network settings and trained env options. Two
+    checkpoints of one model hash alike wherever they were written (evaluation rows are keyed
+    by it)."""
     hasher = hashlib.sha256()
-    for key in sorted(state["q"]):
-        hasher.update(key.encode())
-        hasher.update(state["q"][key].numpy().tobytes())
+    for weights in state.get("ensemble", [state["q"]]):  # an ensemble: its members, in order
+        for key in sorted(weights):
+            hasher.update(key.encode())
+            hasher.update(weights[key].numpy().tobytes())
     config = {k: state["config"].get(k) for k in ("hidden", "dueling", "obs_scale")}
     options = {k: v for k, v in trained_env_options(state).items() if ADDED_OPTIONS.get(k, ...) != v}
     identity = [config, state["shape"], options]

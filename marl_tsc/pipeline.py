@@ -66,6 +66,7 @@ def training_config(
         validation_runs=preset.validation_runs,
         validation_metric=preset.validation_metric,
         keep_validated=preset.keep_validated,
+        ensemble=preset.ensemble,
         **settings,
     )
 

@@ -31,7 +31,8 @@ class Preset:
     """A loaded preset: ``env`` options, ``dqn`` config, ``episodes`` of training, and model
     selection: validate every ``validate_every`` episodes on ``validation_runs`` validation
     seeds (0: use the last model), keeping the model of the lowest mean ``validation_metric``;
-    ``keep_validated`` keeps every validated model too (:class:`marl_tsc.training.TrainConfig`)."""
+    ``keep_validated`` keeps every validated model too; ``ensemble`` K >= 2 also validates the
+    snapshot ensemble of the last K validated models (:class:`marl_tsc.training.TrainConfig`)."""
 
     name: str
     path: Path
@@ -42,6 +43,7 @@ class Preset:
     validation_runs: int = 5
     validation_metric: str = "avg_queue"
     keep_validated: bool = False
+    ensemble: int = 0
     bases: tuple[Path, ...] = ()
     """The files this preset ``extends``, nearest first (empty for a preset that stands alone)."""
 
@@ -51,7 +53,14 @@ def available() -> list[str]:
 
 
 SECTIONS = ("env", "dqn", "train")
-TRAIN_KEYS = ("episodes", "validate_every", "validation_runs", "validation_metric", "keep_validated")
+TRAIN_KEYS = (
+    "episodes",
+    "validate_every",
+    "validation_runs",
+    "validation_metric",
+    "keep_validated",
+    "ensemble",
+)
 
 
 def _preset_path(name_or_path: str | Path, relative_to: Path | None = None) -> Path:
@@ -137,9 +146,28 @@ def load_preset(name_or_path: str | Path) -> Preset:
     keep = train.get("keep_validated", False)
     if not isinstance(keep, bool):
         raise ValueError(f"{path}: [train] keep_validated must be true or false, got {keep!r}")
+    ensemble = train.get("ensemble", 0)
+    if not isinstance(ensemble, int) or isinstance(ensemble, bool) or ensemble == 1 or ensemble < 0:
+        raise ValueError(
+            f"{path}: [train] ensemble must be 0 (no ensemble) or an int >= 2 (validated models "
+            f"in the ensemble), got {ensemble!r}"
+        )
+    if ensemble and not counts["validate_every"]:
+        raise ValueError(
+            f"{path}: [train] ensemble = {ensemble} needs validate_every > 0 "
+            "(its members are validated models)"
+        )
     env = data["env"]
     return Preset(
-        path.stem, path, env, config, **counts, validation_metric=metric, keep_validated=keep, bases=bases
+        path.stem,
+        path,
+        env,
+        config,
+        **counts,
+        validation_metric=metric,
+        keep_validated=keep,
+        ensemble=ensemble,
+        bases=bases,
     )
 
 

@@ -12,6 +12,7 @@ TensorBoard scalars.
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import random
@@ -32,15 +33,18 @@ from marl_tsc.learner import (
     Learner,
     best_checkpoint,
     load_resumable,
+    q_network,
     save_checkpoint,
+    save_ensemble,
     validated_checkpoint,
 )
 from marl_tsc.rollouts import make_envs
 from marl_tsc.seeds import training_seed
 
-Validate = Callable[[Learner, dict[str, Any], int, str], float]
-"""``validate(learner, env_kwargs, runs, metric)``: a score of the learner's greedy policy (lower
-is better), e.g. :func:`marl_tsc.evaluation.validate`: the mean metric over validation seeds."""
+Validate = Callable[[torch.nn.Module, float, dict[str, Any], int, str], float]
+"""``validate(q_network, obs_scale, env_kwargs, runs, metric)``: a score of the greedy policy of
+a Q-network (lower is better), e.g. :func:`marl_tsc.evaluation.validate`: the mean metric over
+validation seeds."""
 
 
 @dataclass
@@ -82,6 +86,12 @@ class TrainConfig:
         keep_validated: also keep every validated model, in
             :func:`~marl_tsc.learner.validated_checkpoint` (``model.ep0020.pt``, ...), for
             studies of model selection; it changes nothing in the training.
+        ensemble: K >= 2: after the last validation, the snapshot ensemble of the last K
+            validated models (the mean of their Q-values, :class:`~marl_tsc.dqn.MeanQNetwork`)
+            is validated on the same seeds as one more candidate (log column
+            ``validation_<metric>_ensemble`` of the last episode), and kept in
+            :func:`~marl_tsc.learner.best_checkpoint` when it scores lower than every single
+            model; the training itself is unchanged. 0: single models only.
     """
 
     net: str = "single"
@@ -102,6 +112,7 @@ class TrainConfig:
     validation_runs: int = 5
     validation_metric: str = "avg_queue"
     keep_validated: bool = False
+    ensemble: int = 0
     overlap_learning: bool = False
     fresh_episodes: bool = True
 
@@ -165,18 +176,26 @@ def train(
     bar = _progress_bar(config, learner.episode)
 
     column, metric = config.validation_column, config.validation_metric
+    obs_scale = config.dqn.obs_scale
 
     def finished(row: dict) -> None:
         row[column] = None  # None, not nan: rows must compare equal after a resume
         due = learner.episode % max(1, config.validate_every) == 0 or learner.episode == config.episodes
         if config.validate_every and due:  # every validate_every episodes, and the last model
-            row[column] = validate(learner, env_kwargs, config.validation_runs, metric)
+            row[column] = validate(learner.q, obs_scale, env_kwargs, config.validation_runs, metric)
             if row[column] < learner.best_validation:
                 learner.best_validation, learner.best_episode = row[column], learner.episode
                 if config.checkpoint is not None:
                     save_checkpoint(learner, best_checkpoint(config.checkpoint), extra)
             if config.keep_validated and config.checkpoint is not None:
                 save_checkpoint(learner, validated_checkpoint(config.checkpoint, learner.episode), extra)
+            if config.ensemble >= 2:
+                snapshot = (learner.episode, copy.deepcopy(learner.q.state_dict()))
+                learner.snapshots = [*learner.snapshots, snapshot][-config.ensemble :]
+                if learner.episode == config.episodes and len(learner.snapshots) == config.ensemble:
+                    row[f"{column}_ensemble"] = _validate_ensemble(
+                        learner, config, validate, env_kwargs, extra
+                    )
             if writer is not None:
                 writer.add_scalar(f"validation/{metric}", row[column], row["episode"])
         learner.log.append(row)
@@ -203,6 +222,27 @@ def train(
     return learner
 
 
+def _validate_ensemble(
+    learner: Learner, config: TrainConfig, validate: Validate, env_kwargs: dict[str, Any], extra: dict
+) -> float:
+    """Score the snapshot ensemble of ``learner.snapshots`` on the validation seeds; keep it as the
+    best model when it beats every single validated model (``config.ensemble``). Its members'
+    episodes, its score and whether it was kept go into ``extra["ensemble"]`` of the
+    checkpoints written from now on. Returns its score (the log's ``validation_<metric>_ensemble``)."""
+    episodes = [episode for episode, _ in learner.snapshots]
+    members = [weights for _, weights in learner.snapshots]
+    ensemble = q_network({"shape": learner.shape, "config": asdict(learner.config), "ensemble": members})
+    score = validate(
+        ensemble, config.dqn.obs_scale, env_kwargs, config.validation_runs, config.validation_metric
+    )
+    extra["ensemble"] = {"episodes": episodes, "validation": score, "kept": score < learner.best_validation}
+    if score < learner.best_validation:
+        learner.best_validation, learner.best_episode = score, learner.episode
+        if config.checkpoint is not None:
+            save_ensemble(learner, members, best_checkpoint(config.checkpoint), extra)
+    return score
+
+
 def run_identity(config: TrainConfig, env: TrafficSignalEnv) -> dict[str, Any]:
     """What makes a training run the same run: the scenario's files (by content), demand,
     window and episode length, every env option, the seed and the hyper-parameters. A resumed
@@ -221,6 +261,7 @@ def run_identity(config: TrainConfig, env: TrafficSignalEnv) -> dict[str, Any]:
         "dqn": {k: v for k, v in json.loads(json.dumps(asdict(config.dqn))).items() if k != "torch_threads"},
         "overlap_learning": config.overlap_learning,
         "validation_metric": config.validation_metric,  # which model best.pt holds
+        "ensemble": config.ensemble,  # and whether it may be an ensemble
     }
 
 

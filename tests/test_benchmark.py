@@ -292,3 +292,10 @@ def test_the_release_keep_preset_only_keeps_the_validated_models():
     keep = load_preset(ROOT / "experiments" / "ablation_cities" / "resco_city_release_keep.toml")
     assert _preset_differences(keep, base) == {"keep_validated"}
     assert keep.keep_validated and base.env["release_rings"] is True
+
+
+def test_the_release_ensemble_preset_only_adds_the_ensemble():
+    base = load_preset("resco_city_release")
+    ens = load_preset(ROOT / "experiments" / "ablation_cities" / "resco_city_release_ens.toml")
+    assert _preset_differences(ens, base) == {"ensemble"}
+    assert ens.ensemble == 4 and base.ensemble == 0

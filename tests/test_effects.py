@@ -277,7 +277,7 @@ def test_a_short_training_beats_random_by_a_margin():
     spec = load_preset("robust")
     env_options = {**spec.env, "horizon": 300}
     config = TrainConfig(episodes=30, seed=0, env_options=env_options, dqn=replace(spec.dqn, eps_decay=500.0))
-    learned = validate(train(config), config.env_kwargs(), 5)
+    learned = validate(train(config).q, spec.dqn.obs_scale, config.env_kwargs(), 5)
     env = TrafficSignalEnv(net="single", demand="P1", **env_options)
     policy = make_controller("random")
     random_queue = np.mean(

@@ -15,9 +15,9 @@ import numpy as np
 import torch
 
 from marl_tsc.controllers.base import Controller, ControllerError
-from marl_tsc.dqn import QNetwork, q_rows, select_actions
+from marl_tsc.dqn import q_rows, select_actions
 from marl_tsc.files import file_digest
-from marl_tsc.learner import load_checkpoint, model_identity, trained_env_options, trained_run
+from marl_tsc.learner import load_checkpoint, model_identity, q_network, trained_env_options, trained_run
 from marl_tsc.scenario import Scenario
 from marl_tsc.topology import Network
 
@@ -26,7 +26,8 @@ class DQNController(Controller):
     """Greedy policy of a checkpoint written by :func:`marl_tsc.training.train`.
 
     Args:
-        checkpoint: path of the ``.pt`` checkpoint.
+        checkpoint: path of the ``.pt`` checkpoint (one model, or a snapshot ensemble acting on
+            the mean of its members' Q-values: :func:`marl_tsc.learner.save_ensemble`).
         epsilon: exploration rate while evaluating (0: greedy, the default).
         force: run on a network other than the one the model was trained on (a generalisation
             study); without it, that is a :class:`ControllerError`.
@@ -56,11 +57,7 @@ class DQNController(Controller):
         self.obs_scale = float(config.get("obs_scale", 1.0))
         self.obs_dim, self.n_actions = shape["obs_dim"], shape["n_actions"]
         self.n_agents = shape["n_agents"] if config.get("independent", False) else None  # per-agent nets
-        self.q = QNetwork(
-            self.obs_dim, self.n_actions, tuple(config["hidden"]), config.get("dueling", False), self.n_agents
-        )
-        self.q.load_state_dict(state["q"])
-        self.q.eval()
+        self.q = q_network(state)  # one Q-network, or a snapshot ensemble's mean
         self.epsilon = epsilon
         self.trained_options = trained_env_options(state)
         self.model_id = model_identity(state)  # what evaluation rows are keyed by
