@@ -181,6 +181,26 @@ def save_ensemble(learner: Learner, members: list[dict[str, torch.Tensor]], path
     return atomic_write(Path(path), write)
 
 
+def ensemble_state(states: list[dict[str, Any]]) -> dict[str, Any]:
+    """A checkpoint state whose model is the snapshot ensemble of ``states`` (checkpoints of one
+    training, e.g. its kept validated models, in order): the last one's model fields (``q``,
+    ``config``, ``shape``, ``counters``, ``extra``; no replay memory) with ``ensemble`` their
+    Q-networks. ValueError when they differ in shape, network settings or trained env
+    options, as models of one training never do."""
+    if not states:
+        raise ValueError("an ensemble needs at least one checkpoint")
+    settings = ("hidden", "dueling", "obs_scale", "independent")
+
+    def kind(state: dict[str, Any]) -> str:
+        config = {k: state["config"].get(k) for k in settings}
+        return json.dumps([state["shape"], config, trained_env_options(state)], sort_keys=True, default=str)
+
+    if len({kind(state) for state in states}) > 1:
+        raise ValueError("ensemble members must share shape, network settings and trained env options")
+    model = {k: states[-1][k] for k in ("q", "config", "shape", "counters", "extra") if k in states[-1]}
+    return {**model, "ensemble": [state["q"] for state in states]}
+
+
 def q_network(state: dict[str, Any]) -> QNetwork | MeanQNetwork:
     """The model of a checkpoint, in eval mode: its Q-network, or the mean of its ensemble's
     members (:func:`save_ensemble`). Maps observations (n, obs_dim) to Q-values (n, n_actions)

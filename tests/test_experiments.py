@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from marl_tsc.learner import load_checkpoint
 from tests.conftest import ROOT
 
 
@@ -267,6 +268,14 @@ def test_model_selection_runs_tiny(tmp_path):
         "| mean of 3 (the benchmark's) | ep00" in stdout
         and (tmp_path / "selection" / "selection.md").exists()
     )
+    stdout = _run(
+        "experiments/ensembles.py", "--benchmark", str(bench / "tiny"), "--net", str(config), "--preset",
+        str(preset), "--sizes", "2", "--runs", "2", "--validation-runs", "3", "--baseline", "max_pressure",
+        "--workers", "1", "--out", str(tmp_path / "ensembles"),
+    )  # fmt: skip
+    assert "| s0_last2 | 1, 2 |" in stdout and (tmp_path / "ensembles" / "ensembles.md").exists()
+    ensemble = load_checkpoint(tmp_path / "ensembles" / "ensembles" / "s0_last2.pt")
+    assert len(ensemble["ensemble"]) == 2 and "buffer" not in ensemble
 
 
 def test_without_vehicles_runs_tiny(tmp_path):
