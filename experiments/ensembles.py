@@ -31,14 +31,13 @@ import torch
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from marl_tsc.evaluation import EVALUATION_SEED, evaluate  # noqa: E402
+from marl_tsc.evaluation import EVALUATION_SEED  # noqa: E402
 from marl_tsc.files import atomic_write, json_object, write_text  # noqa: E402
 from marl_tsc.learner import ensemble_state, load_checkpoint  # noqa: E402
-from marl_tsc.presets import load_preset  # noqa: E402
 from marl_tsc.seeds import VALIDATION_BASE  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "experiments"))
-from selection import SHOWN_VALIDATION, kept_models, paired_text, rows_by_run  # noqa: E402
+from selection import SHOWN_VALIDATION, kept_models, paired_text, validate_and_evaluate  # noqa: E402
 
 
 def write_ensembles(benchmark: Path, sizes: list[int], out: Path) -> dict[str, tuple[Path, list[str]]]:
@@ -83,20 +82,9 @@ def main(argv: list[str] | None = None) -> int:
         baseline_options = json_object("--baseline-options", args.baseline_options)
     except ValueError as err:
         raise SystemExit(str(err)) from err
-    env = load_preset(args.preset).env
     ensembles = write_ensembles(args.benchmark, args.sizes, args.out / "ensembles")
-    options = {name: {"controller": "dqn", "checkpoint": str(path)} for name, (path, _) in ensembles.items()}
-    common = {"env_options": env, "workers": args.workers, "progress": False, "reference": None}
-    validation = evaluate(
-        args.net, None, list(ensembles), args.validation_runs, args.out / "validation",
-        seed=VALIDATION_BASE, controller_options=options, **common,
-    )  # fmt: skip
-    options[args.baseline] = baseline_options
-    evaluation = evaluate(
-        args.net, None, [*ensembles, args.baseline], args.runs, args.out / "evaluation",
-        seed=EVALUATION_SEED, controller_options=options, **common,
-    )  # fmt: skip
-    checks, runs = rows_by_run(validation.rows), rows_by_run(evaluation.rows)
+    models = {name: path for name, (path, _) in ensembles.items()}
+    checks, runs = validate_and_evaluate(args, models, baseline_options)
     baseline = runs[args.baseline]
 
     def mean(rows: list[dict]) -> float:

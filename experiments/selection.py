@@ -72,6 +72,28 @@ def _delays(rows: dict[int, dict]) -> dict[int, float]:
     return {run: float(row["delay"]) for run, row in rows.items()}
 
 
+def validate_and_evaluate(
+    args: argparse.Namespace, models: dict[str, Path], baseline_options: dict
+) -> tuple[dict[str, dict[int, dict]], dict[str, dict[int, dict]]]:
+    """Run ``models`` (name -> checkpoint) on ``args.validation_runs`` validation seeds and, with
+    ``args.baseline``, on ``args.runs`` evaluation seeds, in the env of ``args.preset``, into
+    ``args.out / "validation"`` and ``/ "evaluation"`` (resumable); the rows of each, by
+    controller and run (:func:`rows_by_run`)."""
+    env = load_preset(args.preset).env
+    options = {name: {"controller": "dqn", "checkpoint": str(path)} for name, path in models.items()}
+    common = {"env_options": env, "workers": args.workers, "progress": False, "reference": None}
+    validation = evaluate(
+        args.net, None, list(models), args.validation_runs, args.out / "validation",
+        seed=VALIDATION_BASE, controller_options=options, **common,
+    )  # fmt: skip
+    options[args.baseline] = baseline_options
+    evaluation = evaluate(
+        args.net, None, [*models, args.baseline], args.runs, args.out / "evaluation",
+        seed=EVALUATION_SEED, controller_options=options, **common,
+    )  # fmt: skip
+    return rows_by_run(validation.rows), rows_by_run(evaluation.rows)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--benchmark", type=Path, required=True, help="a benchmark's scenario folder")
@@ -92,19 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as err:
         raise SystemExit(str(err)) from err
     models = kept_models(args.benchmark)
-    env = load_preset(args.preset).env
-    options = {name: {"controller": "dqn", "checkpoint": str(path)} for name, path in models.items()}
-    common = {"env_options": env, "workers": args.workers, "progress": False, "reference": None}
-    validation = evaluate(
-        args.net, None, list(models), args.validation_runs, args.out / "validation",
-        seed=VALIDATION_BASE, controller_options=options, **common,
-    )  # fmt: skip
-    options[args.baseline] = baseline_options
-    evaluation = evaluate(
-        args.net, None, [*models, args.baseline], args.runs, args.out / "evaluation",
-        seed=EVALUATION_SEED, controller_options=options, **common,
-    )  # fmt: skip
-    checks, runs = rows_by_run(validation.rows), rows_by_run(evaluation.rows)
+    checks, runs = validate_and_evaluate(args, models, baseline_options)
     baseline = runs[args.baseline]
 
     def score(name: str, count: int, rule: str) -> float:
