@@ -19,7 +19,8 @@ Written under ``--out``:
   rows only), ``delay_eval`` (ours: mean over the evaluation runs) with its 95% CI and median,
   and the stopped-time family beside it (``waiting_time_eval``, ``avg_queue_eval``), and the
   runs that gridlocked, that held a deadlock ring (``deadlocked_runs``) and in which env option
-  ``release_rings`` broke one (``released_runs``);
+  ``release_rings`` broke one (``released_runs``), the baselines' ``options`` and the learner's
+  ``model`` (which checkpoint ran: ``episode 80``, or ``ensemble of episodes 60 70 80 90``);
 - ``report.md``: per scenario the table with RESCO's published numbers beside ours, paired
   differences against max-pressure and against the best baseline with 95% CIs, gridlocked
   and deadlocked runs, the network programs' lowest run beside RESCO's FIXED (a calibration of the simulator),
@@ -48,6 +49,7 @@ from marl_tsc.env import TrafficSignalEnv
 from marl_tsc.evaluation import Evaluation
 from marl_tsc.executor import ExecutorError, add_arguments, check_count
 from marl_tsc.files import output_folder, write_csv, write_json, write_text
+from marl_tsc.learner import load_checkpoint, model_description
 from marl_tsc.metrics import GRIDLOCK_QUEUE
 from marl_tsc.pipeline import EvaluationPlan, ModelJob, Study, TrainedModel, run_study, training_config
 from marl_tsc.plots import learning_curves
@@ -82,6 +84,7 @@ SUMMARY_COLUMNS = (
     "released_runs",
     "runs",
     "options",
+    "model",
 )
 
 RESCO_PUBLISHED: dict[str, dict[str, float]] = {
@@ -228,6 +231,7 @@ def summary_rows(
                 "released_runs": sum(float(r.get("released") or 0) > 0 for r in runs),
                 "runs": len(runs),
                 "options": "" if model else json.dumps(options.get(controller, {}), sort_keys=True),
+                "model": model_description(load_checkpoint(model.model)) if model else "",
             }
         )
     return rows

@@ -20,7 +20,7 @@ Checkpoint format (a ``torch.save`` dict, written atomically with fsync by
 | ``shape``    | ``obs_dim``, ``n_actions``, ``n_agents``                                |
 | ``snapshots`` | the Q-network state dicts of the last validated models, as            |
 |              | ``(episode, state dict)``, when the training builds a snapshot ensemble  |
-| ``ensemble`` | only in an ensemble's checkpoint (:func:`save_ensemble`): its members'  |
+| ``ensemble`` | only in an ensemble's checkpoint (``save_checkpoint(ensemble=...)``): its members'  |
 |              | Q-network state dicts; the model is their mean (:func:`q_network`)       |
 | ``extra``    | ``train``: the training run (scenario, seed, env options as given);      |
 |              | ``env``: the values of :data:`MODEL_OPTIONS` the model was trained with  |
@@ -156,29 +156,28 @@ def previous_checkpoint(checkpoint: Path) -> Path:
 
 
 def save_checkpoint(
-    learner: Learner, path: Path, extra: dict | None = None, keep_previous: bool = False
+    learner: Learner,
+    path: Path,
+    extra: dict | None = None,
+    keep_previous: bool = False,
+    ensemble: list[dict[str, torch.Tensor]] | None = None,
 ) -> Path:
     """Write the learner's whole state to ``path`` (temp file, fsync, rename; a failure leaves
     no temp file). ``keep_previous``: the checkpoint it replaces becomes
-    :func:`previous_checkpoint`, the fallback of :func:`load_resumable`."""
+    :func:`previous_checkpoint`, the fallback of :func:`load_resumable`. ``ensemble``: the
+    Q-network state dicts whose mean is the model (a snapshot ensemble, key ``ensemble``);
+    ``q`` stays the learner's own."""
     path = Path(path)
+    state = {**learner.state_dict(), "extra": extra or {}}
+    if ensemble is not None:
+        state["ensemble"] = list(ensemble)
 
     def write(tmp: Path) -> None:
-        torch.save({**learner.state_dict(), "extra": extra or {}}, tmp)
+        torch.save(state, tmp)
         if keep_previous and path.exists():
             os.replace(path, previous_checkpoint(path))
 
     return atomic_write(path, write)
-
-
-def save_ensemble(learner: Learner, members: list[dict[str, torch.Tensor]], path: Path, extra: dict) -> Path:
-    """Write the learner's state as :func:`save_checkpoint` does, with ``ensemble``: the Q-network
-    state dicts whose mean is the model (a snapshot ensemble); ``q`` stays the learner's own."""
-
-    def write(tmp: Path) -> None:
-        torch.save({**learner.state_dict(), "ensemble": list(members), "extra": extra}, tmp)
-
-    return atomic_write(Path(path), write)
 
 
 def ensemble_state(states: list[dict[str, Any]]) -> dict[str, Any]:
@@ -203,8 +202,8 @@ def ensemble_state(states: list[dict[str, Any]]) -> dict[str, Any]:
 
 def q_network(state: dict[str, Any]) -> QNetwork | MeanQNetwork:
     """The model of a checkpoint, in eval mode: its Q-network, or the mean of its ensemble's
-    members (:func:`save_ensemble`). Maps observations (n, obs_dim) to Q-values (n, n_actions)
-    as :func:`marl_tsc.dqn.q_rows` reads them."""
+    members (``ensemble`` of :func:`save_checkpoint`). Maps observations (n, obs_dim) to
+    Q-values (n, n_actions) as :func:`marl_tsc.dqn.q_rows` reads them."""
     shape, config = state["shape"], state["config"]
     per_agent = shape["n_agents"] if config.get("independent", False) else None
 
@@ -223,6 +222,18 @@ def q_network(state: dict[str, Any]) -> QNetwork | MeanQNetwork:
         MeanQNetwork([network(w) for w in state["ensemble"]]) if "ensemble" in state else network(state["q"])
     )
     return model.eval()
+
+
+def model_description(state: dict[str, Any]) -> str:
+    """Which model a checkpoint holds, in words for tables: ``"episode 80"`` (the Q-network
+    after that training episode) or ``"ensemble of episodes 60 70 80 90"`` (a snapshot
+    ensemble; ``"ensemble of 4 models"`` when the checkpoint does not record their episodes)."""
+    if "ensemble" not in state:
+        return f"episode {state['counters']['episode']}"
+    episodes = state.get("extra", {}).get("ensemble", {}).get("episodes")
+    if episodes:
+        return "ensemble of episodes " + " ".join(str(e) for e in episodes)
+    return f"ensemble of {len(state['ensemble'])} models"
 
 
 def load_resumable(path: Path) -> dict[str, Any] | None:

@@ -35,7 +35,6 @@ from marl_tsc.learner import (
     load_resumable,
     q_network,
     save_checkpoint,
-    save_ensemble,
     validated_checkpoint,
 )
 from marl_tsc.rollouts import make_envs
@@ -239,7 +238,7 @@ def _validate_ensemble(
     if score < learner.best_validation:
         learner.best_validation, learner.best_episode = score, learner.episode
         if config.checkpoint is not None:
-            save_ensemble(learner, members, best_checkpoint(config.checkpoint), extra)
+            save_checkpoint(learner, best_checkpoint(config.checkpoint), extra, ensemble=members)
     return score
 
 

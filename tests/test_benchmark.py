@@ -69,8 +69,9 @@ def test_summary_has_every_controller_and_training_seed(benchmark_run):
             log = _csv(benchmark_run / "tiny" / "models" / f"s{row['training_seed']}" / "training.csv")
             assert len(log) == 2
             assert math.isclose(float(row["delay_best_episode"]), min(float(e["delay"]) for e in log))
+            assert row["model"] in {"episode 1", "episode 2"}, "the checkpoint that ran"
         else:
-            assert row["delay_best_episode"] == ""
+            assert row["delay_best_episode"] == "" and row["model"] == ""
     assert len({r["delay_eval"] for r in rows}) > 3, "controllers differ"
 
 

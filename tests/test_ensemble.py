@@ -10,7 +10,15 @@ import torch
 from marl_tsc.controllers import DQNController
 from marl_tsc.dqn import DQNConfig, MeanQNetwork, QNetwork
 from marl_tsc.evaluation import validate
-from marl_tsc.learner import best_checkpoint, load_checkpoint, model_identity, validated_checkpoint
+from marl_tsc.learner import (
+    best_checkpoint,
+    ensemble_state,
+    load_checkpoint,
+    model_description,
+    model_identity,
+    q_network,
+    validated_checkpoint,
+)
 from marl_tsc.presets import load_preset
 from marl_tsc.training import TrainConfig, train
 
@@ -64,6 +72,7 @@ def test_training_keeps_the_ensemble_of_the_last_validated_models_when_it_valida
     assert learner.log[-1]["validation_queue_ensemble"] == -1.0 and len(seen) == 1
     best = load_checkpoint(best_checkpoint(tmp_path / "kept" / "model.pt"))
     assert best["extra"]["ensemble"] == {"episodes": [2, 3], "validation": -1.0, "kept": True}
+    assert model_description(best) == "ensemble of episodes 2 3"
     members = [load_checkpoint(validated_checkpoint(tmp_path / "kept" / "model.pt", e)) for e in (2, 3)]
     for member, weights in zip(members, best["ensemble"], strict=True):
         assert all(torch.equal(member["q"][k], weights[k]) for k in weights)
@@ -75,6 +84,16 @@ def test_training_keeps_the_ensemble_of_the_last_validated_models_when_it_valida
                      for e in (2, 3)], axis=0)  # fmt: skip
     assert np.allclose(controller.q_values(obs), means, atol=1e-6)
     assert controller.model_id not in {model_identity(m) for m in members}
+    # built afterwards from the kept checkpoints (experiments/ensembles.py), it is the same model
+    rebuilt = ensemble_state(members)
+    assert "buffer" not in rebuilt and model_identity(rebuilt) == controller.model_id
+    assert torch.allclose(q_network(rebuilt)(torch.from_numpy(obs)), controller.q(torch.from_numpy(obs)))
+    other_env = {
+        **members[0],
+        "extra": {**members[0]["extra"], "env": {**members[0]["extra"]["env"], "delta": 10}},
+    }
+    with pytest.raises(ValueError, match="share shape, network settings and trained env options"):
+        ensemble_state([other_env, members[1]])
     # the real score of that ensemble is what validation gives its checkpoint's controller
     assert seen[0] == pytest.approx(
         validate(controller.q, controller.obs_scale, _config(tmp_path, 2).env_kwargs(), 2)
@@ -91,6 +110,7 @@ def test_an_ensemble_that_validates_worse_is_not_kept(tmp_path):
     singles = [r["validation_queue"] for r in learner.log]
     assert learner.best_validation == min(singles)
     assert best["counters"]["episode"] == 1 + singles.index(min(singles))
+    assert model_description(best) == f"episode {1 + singles.index(min(singles))}"
 
 
 def test_a_resumed_training_builds_the_same_ensemble(tmp_path):

@@ -27,7 +27,7 @@ class DQNController(Controller):
 
     Args:
         checkpoint: path of the ``.pt`` checkpoint (one model, or a snapshot ensemble acting on
-            the mean of its members' Q-values: :func:`marl_tsc.learner.save_ensemble`).
+            the mean of its members' Q-values: :func:`marl_tsc.learner.save_checkpoint` with ``ensemble``).
         epsilon: exploration rate while evaluating (0: greedy, the default).
         force: run on a network other than the one the model was trained on (a generalisation
             study); without it, that is a :class:`ControllerError`.
