@@ -20,8 +20,9 @@ Checkpoint format (a ``torch.save`` dict, written atomically with fsync by
 | ``shape``    | ``obs_dim``, ``n_actions``, ``n_agents``                                |
 | ``snapshots`` | the Q-network state dicts of the last validated models, as            |
 |              | ``(episode, state dict)``, when the training builds a snapshot ensemble  |
-| ``ensemble`` | only in an ensemble's checkpoint (``save_checkpoint(ensemble=...)``): its members'  |
-|              | Q-network state dicts; the model is their mean (:func:`q_network`)       |
+| ``ensemble`` | only in an ensemble's checkpoint (``save_checkpoint(ensemble=...)``):   |
+|              | its members' Q-network state dicts; the model is their mean             |
+|              | (:func:`q_network`)                                                     |
 | ``extra``    | ``train``: the training run (scenario, seed, env options as given);      |
 |              | ``env``: the values of :data:`MODEL_OPTIONS` the model was trained with  |
 
