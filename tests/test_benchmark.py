@@ -300,3 +300,11 @@ def test_the_release_ensemble_preset_only_adds_the_ensemble():
     ens = load_preset(ROOT / "experiments" / "ablation_cities" / "resco_city_release_ens.toml")
     assert _preset_differences(ens, base) == {"ensemble"}
     assert ens.ensemble == 4 and base.ensemble == 0
+
+
+@pytest.mark.parametrize(("name", "change"), [("n3", "dqn.n_step"), ("dueling", "dqn.dueling")])
+def test_the_release_learner_ablations_change_one_setting(name, change):
+    base = load_preset("resco_city_release")
+    variant = load_preset(ROOT / "experiments" / "ablation_cities" / f"resco_city_release_{name}.toml")
+    assert _preset_differences(variant, base) == {change}
+    assert (variant.dqn.n_step, variant.dqn.dueling) == ((3, False) if name == "n3" else (1, True))
