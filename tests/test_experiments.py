@@ -276,6 +276,13 @@ def test_model_selection_runs_tiny(tmp_path):
     assert "| s0_last2 | 1, 2 |" in stdout and (tmp_path / "ensembles" / "ensembles.md").exists()
     ensemble = load_checkpoint(tmp_path / "ensembles" / "ensembles" / "s0_last2.pt")
     assert len(ensemble["ensemble"]) == 2 and "buffer" not in ensemble
+    models = bench / "tiny" / "models" / "s0"
+    stdout = _run(
+        "experiments/ensemble_agreement.py", "--net", str(config), "--preset", str(preset),
+        "--checkpoints", str(models / "model.ep0001.pt"), str(models / "model.ep0002.pt"), "--seed", "5",
+    )  # fmt: skip
+    assert "| model.ep0001.pt |" in stdout and "| model.ep0002.pt |" in stdout
+    assert "two members take the same action in" in stdout
 
 
 def test_without_vehicles_runs_tiny(tmp_path):
