@@ -302,9 +302,17 @@ def test_the_release_ensemble_preset_only_adds_the_ensemble():
     assert ens.ensemble == 4 and base.ensemble == 0
 
 
-@pytest.mark.parametrize(("name", "change"), [("n3", "dqn.n_step"), ("dueling", "dqn.dueling")])
-def test_the_release_learner_ablations_change_one_setting(name, change):
+@pytest.mark.parametrize(
+    ("name", "change", "value"),
+    [
+        ("n3", "n_step", 3),
+        ("dueling", "dueling", True),
+        ("lr3e-4", "learning_rate", 3e-4),
+        ("gamma95", "gamma", 0.95),
+    ],
+)
+def test_the_release_learner_ablations_change_one_setting(name, change, value):
     base = load_preset("resco_city_release")
     variant = load_preset(ROOT / "experiments" / "ablation_cities" / f"resco_city_release_{name}.toml")
-    assert _preset_differences(variant, base) == {change}
-    assert (variant.dqn.n_step, variant.dqn.dueling) == ((3, False) if name == "n3" else (1, True))
+    assert _preset_differences(variant, base) == {f"dqn.{change}"}
+    assert getattr(variant.dqn, change) == value != getattr(base.dqn, change)
