@@ -16,7 +16,8 @@ seeds (100000 + r), with ``--baseline`` on the evaluation seeds, in the env of `
 Prints and writes ``ensembles.md``: per ensemble its members, validation means of the first 3
 and of all validation runs, evaluation delay (s/veh), runs with a deadlock ring, and the
 paired difference against the baseline (95% CI). The single models' rows are
-``experiments/selection.py``'s.
+``experiments/selection.py``'s. ``--from-snapshots``: the models are a training's snapshots
+(``[train] ensemble``), as in ``selection.py``.
 """
 
 from __future__ import annotations
@@ -37,7 +38,14 @@ from marl_tsc.learner import ensemble_state, load_checkpoint  # noqa: E402
 from marl_tsc.seeds import VALIDATION_BASE  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "experiments"))
-from selection import SHOWN_VALIDATION, kept_models, paired_text, validate_and_evaluate  # noqa: E402
+from selection import (  # noqa: E402
+    SHOWN_VALIDATION,
+    add_model_arguments,
+    kept_from_snapshots,
+    kept_models,
+    paired_text,
+    validate_and_evaluate,
+)
 
 
 def write_ensembles(benchmark: Path, sizes: list[int], out: Path) -> dict[str, tuple[Path, list[str]]]:
@@ -63,9 +71,7 @@ def write_ensembles(benchmark: Path, sizes: list[int], out: Path) -> dict[str, t
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--benchmark", type=Path, required=True, help="a benchmark's scenario folder")
-    parser.add_argument("--net", required=True, help="the scenario (.sumocfg)")
-    parser.add_argument("--preset", required=True, help="the preset the models were trained with")
+    add_model_arguments(parser)
     parser.add_argument("--sizes", type=int, nargs="+", default=[3], help="ensemble sizes K (>= 2)")
     parser.add_argument("--runs", type=int, default=120, help="evaluation runs per ensemble")
     parser.add_argument("--validation-runs", type=int, default=10)
@@ -82,9 +88,14 @@ def main(argv: list[str] | None = None) -> int:
         baseline_options = json_object("--baseline-options", args.baseline_options)
     except ValueError as err:
         raise SystemExit(str(err)) from err
+    if args.from_snapshots:
+        args.benchmark = kept_from_snapshots(args.benchmark, args.out / "kept")
     ensembles = write_ensembles(args.benchmark, args.sizes, args.out / "ensembles")
     models = {name: path for name, (path, _) in ensembles.items()}
-    checks, runs = validate_and_evaluate(args, models, baseline_options)
+    try:
+        checks, runs = validate_and_evaluate(args, models, baseline_options)
+    except ValueError as err:  # e.g. an --out that holds another configuration's runs
+        raise SystemExit(str(err)) from err
     baseline = runs[args.baseline]
 
     def mean(rows: list[dict]) -> float:

@@ -18,7 +18,10 @@ the median of all validation runs, and, as a ceiling that no rule can reach with
 evaluation seeds, the model with the lowest evaluation delay. Every model's row gives its
 validation scores, evaluation delay, runs with a deadlock ring (metric ``deadlocked``) and the
 mean of the others. Writes ``validation/`` and ``evaluation/`` (evaluation folders, resumable)
-and ``selection.md`` in ``--out``.
+and ``selection.md`` in ``--out``. ``--from-snapshots``: a training run with ``[train] ensemble``
+and without ``keep_validated`` still holds its last validated models, as the snapshots in
+``model.pt``; they and the selected model are written out as kept models under
+``--out/kept/`` first (:func:`kept_from_snapshots`).
 """
 
 from __future__ import annotations
@@ -33,8 +36,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+import torch  # noqa: E402
+
 from marl_tsc.evaluation import EVALUATION_SEED, evaluate  # noqa: E402
-from marl_tsc.files import json_object, write_text  # noqa: E402
+from marl_tsc.files import atomic_write, json_object, write_text  # noqa: E402
+from marl_tsc.learner import best_checkpoint, load_checkpoint  # noqa: E402
 from marl_tsc.presets import load_preset  # noqa: E402
 from marl_tsc.seeds import VALIDATION_BASE  # noqa: E402
 from marl_tsc.stats import ci_text, paired_differences  # noqa: E402
@@ -53,6 +59,47 @@ def kept_models(benchmark: Path) -> dict[str, Path]:
     if not found:
         raise SystemExit(f"--benchmark: no kept models (models/s*/model.ep*.pt) under {benchmark}")
     return found
+
+
+def kept_from_snapshots(benchmark: Path, out: Path) -> Path:
+    """For a benchmark trained with ``[train] ensemble`` and without ``keep_validated``: write
+    each training seed's snapshots (the last validated models, held in ``models/s<seed>/model.pt``)
+    and its selected single model (``model.best.pt``, when it is one) as kept models
+    (``out/models/s<seed>/model.epNNNN.pt``; no replay memory), and return ``out``, a scenario
+    folder :func:`kept_models` reads."""
+    written = 0
+    for last_path in sorted(benchmark.glob("models/s*/model.pt")):
+        last = load_checkpoint(last_path)
+        if not last.get("snapshots"):
+            continue
+        models = {episode: (weights, last["counters"]) for episode, weights in last["snapshots"]}
+        best_path = best_checkpoint(last_path)
+        if best_path.exists():
+            best = load_checkpoint(best_path)
+            if "ensemble" not in best:
+                models.setdefault(best["counters"]["episode"], (best["q"], best["counters"]))
+        for episode, (weights, counters) in models.items():
+            state = {k: last[k] for k in ("config", "shape", "extra")}
+            state.update(q=weights, counters={**counters, "episode": episode})
+            target = out / "models" / last_path.parent.name / f"model.ep{episode:04d}.pt"
+            atomic_write(target, lambda tmp, state=state: torch.save(state, tmp))
+            written += 1
+    if not written:
+        raise SystemExit(f"--from-snapshots: no training under {benchmark} holds snapshots (model.pt)")
+    return out
+
+
+def add_model_arguments(parser: argparse.ArgumentParser) -> None:
+    """The arguments that say which models to read and how to run them (this script's and
+    ``ensembles.py``'s)."""
+    parser.add_argument("--benchmark", type=Path, required=True, help="a benchmark's scenario folder")
+    parser.add_argument(
+        "--from-snapshots",
+        action="store_true",
+        help="read the models from the trainings' snapshots ([train] ensemble) instead of kept files",
+    )
+    parser.add_argument("--net", required=True, help="the scenario (.sumocfg)")
+    parser.add_argument("--preset", required=True, help="the preset the models were trained with")
 
 
 def rows_by_run(rows: list[dict]) -> dict[str, dict[int, dict]]:
@@ -96,9 +143,7 @@ def validate_and_evaluate(
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--benchmark", type=Path, required=True, help="a benchmark's scenario folder")
-    parser.add_argument("--net", required=True, help="the scenario (.sumocfg)")
-    parser.add_argument("--preset", required=True, help="the preset the models were trained with")
+    add_model_arguments(parser)
     parser.add_argument("--runs", type=int, default=120, help="evaluation runs per model")
     parser.add_argument("--validation-runs", type=int, default=10)
     parser.add_argument("--baseline", default="lqf")
@@ -113,8 +158,13 @@ def main(argv: list[str] | None = None) -> int:
         baseline_options = json_object("--baseline-options", args.baseline_options)
     except ValueError as err:
         raise SystemExit(str(err)) from err
+    if args.from_snapshots:
+        args.benchmark = kept_from_snapshots(args.benchmark, args.out / "kept")
     models = kept_models(args.benchmark)
-    checks, runs = validate_and_evaluate(args, models, baseline_options)
+    try:
+        checks, runs = validate_and_evaluate(args, models, baseline_options)
+    except ValueError as err:  # e.g. an --out that holds another configuration's runs
+        raise SystemExit(str(err)) from err
     baseline = runs[args.baseline]
 
     def score(name: str, count: int, rule: str) -> float:

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
 
 from marl_tsc.learner import load_checkpoint
 from tests.conftest import ROOT
@@ -247,7 +248,7 @@ def test_model_selection_runs_tiny(tmp_path):
         "[env]\ndelta = 10\nyellow = 3\ntiming = 'fixed_step'\ntime_to_teleport = -1\nphases = 'auto'\n"
         "[dqn]\nbatch_size = 16\n"
         "[train]\nepisodes = 2\nvalidate_every = 1\nvalidation_runs = 1\nvalidation_metric = 'delay'\n"
-        "keep_validated = true\n"
+        "keep_validated = true\nensemble = 2\n"
     )
     bench = tmp_path / "bench"
     _run(
@@ -283,6 +284,19 @@ def test_model_selection_runs_tiny(tmp_path):
     )  # fmt: skip
     assert "| model.ep0001.pt |" in stdout and "| model.ep0002.pt |" in stdout
     assert "two members take the same action in" in stdout
+    # the same models read back from the training's snapshots (a run without keep_validated)
+    stdout = _run(
+        "experiments/selection.py", "--benchmark", str(bench / "tiny"), "--from-snapshots", "--net",
+        str(config), "--preset", str(preset), "--runs", "1", "--validation-runs", "3", "--baseline",
+        "max_pressure", "--workers", "1", "--out", str(tmp_path / "from_snapshots"),
+    )  # fmt: skip
+    assert "| s0_ep001 |" in stdout and "| s0_ep002 |" in stdout
+    for episode in (1, 2):
+        kept = load_checkpoint(models / f"model.ep{episode:04d}.pt")
+        rebuilt = load_checkpoint(tmp_path / "from_snapshots" / "kept" / models.relative_to(bench / "tiny")
+                                  / f"model.ep{episode:04d}.pt")  # fmt: skip
+        assert all(torch.equal(kept["q"][k], rebuilt["q"][k]) for k in kept["q"])
+        assert rebuilt["counters"]["episode"] == episode and "buffer" not in rebuilt
 
 
 def test_without_vehicles_runs_tiny(tmp_path):
