@@ -34,7 +34,7 @@ from marl_tsc.controllers import DQNController
 from marl_tsc.dqn import q_rows
 from marl_tsc.env import TrafficSignalEnv
 from marl_tsc.evaluation import plan
-from marl_tsc.learner import ensemble_state, load_checkpoint, model_to_use, q_network
+from marl_tsc.learner import ensemble_state, load_checkpoint, model_state, model_to_use, q_network
 from marl_tsc.presets import load_preset
 from marl_tsc.tables import markdown_table
 
@@ -47,9 +47,8 @@ def members_of(args: argparse.Namespace) -> tuple[list[str], list[dict]]:
             raise SystemExit(f"--snapshots {args.snapshots}: the checkpoint holds no snapshots")
         if len(state["snapshots"]) < 2:
             raise SystemExit(f"--snapshots {args.snapshots}: an ensemble needs at least 2 members")
-        model = {k: state[k] for k in ("config", "shape", "extra")}
         return [f"episode {e}" for e, _ in state["snapshots"]], [
-            {**model, "q": weights} for _, weights in state["snapshots"]
+            model_state(state, q=weights) for _, weights in state["snapshots"]
         ]
     if len(args.checkpoints) < 2:
         raise SystemExit("--checkpoints: an ensemble needs at least 2 members")

@@ -27,14 +27,12 @@ import statistics
 import sys
 from pathlib import Path
 
-import torch
-
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from marl_tsc.evaluation import EVALUATION_SEED  # noqa: E402
-from marl_tsc.files import atomic_write, json_object, write_text  # noqa: E402
-from marl_tsc.learner import ensemble_state, load_checkpoint  # noqa: E402
+from marl_tsc.files import json_object, write_text  # noqa: E402
+from marl_tsc.learner import ensemble_state, load_checkpoint, save_state  # noqa: E402
 from marl_tsc.seeds import VALIDATION_BASE  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "experiments"))
@@ -61,8 +59,7 @@ def write_ensembles(benchmark: Path, sizes: list[int], out: Path) -> dict[str, t
                 continue
             members = models[-size:]
             state = ensemble_state([load_checkpoint(path) for _, path in members])
-            target = out / f"{seed}_last{size}.pt"
-            atomic_write(target, lambda tmp, state=state: torch.save(state, tmp))
+            target = save_state(state, out / f"{seed}_last{size}.pt")
             written[f"{seed}_last{size}"] = (target, [name.split("_")[1] for name, _ in members])
     if not written:
         raise SystemExit(f"--sizes {sizes}: no seed under {benchmark} kept that many validated models")

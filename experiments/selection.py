@@ -36,11 +36,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-import torch  # noqa: E402
-
 from marl_tsc.evaluation import EVALUATION_SEED, evaluate  # noqa: E402
-from marl_tsc.files import atomic_write, json_object, write_text  # noqa: E402
-from marl_tsc.learner import best_checkpoint, load_checkpoint  # noqa: E402
+from marl_tsc.files import json_object, write_text  # noqa: E402
+from marl_tsc.learner import best_checkpoint, load_checkpoint, model_state, save_state  # noqa: E402
 from marl_tsc.presets import load_preset  # noqa: E402
 from marl_tsc.seeds import VALIDATION_BASE  # noqa: E402
 from marl_tsc.stats import ci_text, paired_differences  # noqa: E402
@@ -79,10 +77,8 @@ def kept_from_snapshots(benchmark: Path, out: Path) -> Path:
             if "ensemble" not in best:
                 models.setdefault(best["counters"]["episode"], (best["q"], best["counters"]))
         for episode, (weights, counters) in models.items():
-            state = {k: last[k] for k in ("config", "shape", "extra")}
-            state.update(q=weights, counters={**counters, "episode": episode})
-            target = out / "models" / last_path.parent.name / f"model.ep{episode:04d}.pt"
-            atomic_write(target, lambda tmp, state=state: torch.save(state, tmp))
+            state = model_state(last, q=weights, counters={**counters, "episode": episode})
+            save_state(state, out / "models" / last_path.parent.name / f"model.ep{episode:04d}.pt")
             written += 1
     if not written:
         raise SystemExit(f"--from-snapshots: no training under {benchmark} holds snapshots (model.pt)")

@@ -181,6 +181,23 @@ def save_checkpoint(
     return atomic_write(path, write)
 
 
+MODEL_FIELDS = ("q", "config", "shape", "counters", "extra")
+"""The checkpoint keys a model needs to act and be identified; the rest is the training's."""
+
+
+def model_state(state: dict[str, Any], **fields: Any) -> dict[str, Any]:
+    """A checkpoint's model alone: its :data:`MODEL_FIELDS` (those it has), without the
+    training's state (replay memory, optimiser, generators, log, snapshots); ``fields``
+    replace some of them (e.g. ``q=`` a snapshot's weights)."""
+    return {**{k: state[k] for k in MODEL_FIELDS if k in state}, **fields}
+
+
+def save_state(state: dict[str, Any], path: Path) -> Path:
+    """Write a checkpoint state as it is (e.g. a :func:`model_state`): temp file, fsync,
+    rename, as :func:`save_checkpoint` writes a learner's."""
+    return atomic_write(Path(path), lambda tmp: torch.save(state, tmp))
+
+
 def ensemble_state(states: list[dict[str, Any]]) -> dict[str, Any]:
     """A checkpoint state whose model is the snapshot ensemble of ``states`` (checkpoints of one
     training, e.g. its kept validated models, in order): the last one's model fields (``q``,
@@ -197,8 +214,7 @@ def ensemble_state(states: list[dict[str, Any]]) -> dict[str, Any]:
 
     if len({kind(state) for state in states}) > 1:
         raise ValueError("ensemble members must share shape, network settings and trained env options")
-    model = {k: states[-1][k] for k in ("q", "config", "shape", "counters", "extra") if k in states[-1]}
-    return {**model, "ensemble": [state["q"] for state in states]}
+    return model_state(states[-1], ensemble=[state["q"] for state in states])
 
 
 def q_network(state: dict[str, Any]) -> QNetwork | MeanQNetwork:
