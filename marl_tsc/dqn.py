@@ -23,6 +23,7 @@ Choices the paper leaves open (its Fig. 3 is not available):
   transitions; no gradient clipping in the paper preset.
 - Target network: copied every ``target_update_seconds`` = 1800 simulated seconds (one episode).
 - Replay memory: ``buffer_size`` transitions in total (all agents together).
+- Learning rate: constant (the paper), or with ``lr_end`` a linear decay over decision steps.
 """
 
 from __future__ import annotations
@@ -46,7 +47,12 @@ class DQNConfig:
     optimizer: str = "sgd"
     """"sgd" (the paper) or "adam\""""
     learning_rate: float = 0.01
-    """optimizer step size (Table II: 0.01)"""
+    """optimizer step size (Table II: 0.01); the starting one when ``lr_end`` is set"""
+    lr_end: float | None = None
+    """learning rate at the end of a linear decay from ``learning_rate``; None: constant (the paper)"""
+    lr_decay_decisions: int = 36_000
+    """decision steps over which the learning rate falls linearly to ``lr_end``, then stays there
+    (36000: RESCO's 100 one-hour episodes of 10-s steps); ignored when ``lr_end`` is None"""
     momentum: float = 0.9
     """SGD momentum (Table II: 0.9); ignored by Adam"""
     buffer_size: int = 10_000
@@ -92,6 +98,11 @@ class DQNConfig:
             )
         if self.n_step < 1:
             raise ValueError(f"n_step must be >= 1, got {self.n_step}")
+        if self.lr_end is not None and not (self.lr_end > 0 and self.lr_decay_decisions >= 1):
+            raise ValueError(
+                f"need lr_end > 0 and lr_decay_decisions >= 1; got lr_end={self.lr_end}, "
+                f"lr_decay_decisions={self.lr_decay_decisions}"
+            )
         self.hidden = tuple(int(h) for h in self.hidden)
 
 
@@ -282,10 +293,19 @@ class ReplayBuffer:
             setattr(self, key, value.numpy() if isinstance(value, torch.Tensor) else value)
 
 
-# -- exploration ---------------------------------------------------------------------------------
+# -- exploration and learning-rate schedules ----------------------------------------------------
 def epsilon(decisions: int, config: DQNConfig) -> float:
     """Exploration rate after ``decisions`` decision steps (exponential decay)."""
     return config.eps_end + (config.eps_start - config.eps_end) * math.exp(-decisions / config.eps_decay)
+
+
+def learning_rate(decisions: int, config: DQNConfig) -> float:
+    """Optimizer step size after ``decisions`` decision steps: ``learning_rate``, or with
+    ``lr_end`` a linear fall to it over ``lr_decay_decisions`` decisions, constant after."""
+    if config.lr_end is None:
+        return config.learning_rate
+    done = min(decisions / config.lr_decay_decisions, 1.0)
+    return config.learning_rate + (config.lr_end - config.learning_rate) * done
 
 
 def select_actions(
@@ -350,8 +370,10 @@ def learn_step(
     optimizer: torch.optim.Optimizer,
     batch_np: dict[str, np.ndarray],
     config: DQNConfig,
+    lr: float | None = None,
 ) -> float:
-    """One gradient step on a minibatch; returns the loss."""
+    """One gradient step on a minibatch; returns the loss. ``lr``: this step's step size
+    (:func:`learning_rate`); None: the optimizer's own."""
     batch = {k: torch.as_tensor(v) for k, v in batch_np.items() if k != "steps" or config.n_step > 1}
     batch["obs"] = batch["obs"] * config.obs_scale
     batch["next_obs"] = batch["next_obs"] * config.obs_scale
@@ -363,6 +385,9 @@ def learn_step(
     loss.backward()
     if config.grad_clip is not None:
         nn.utils.clip_grad_norm_(q_network.parameters(), config.grad_clip)
+    if lr is not None:
+        for group in optimizer.param_groups:
+            group["lr"] = lr
     optimizer.step()
     return float(loss.item())
 

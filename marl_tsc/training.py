@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from marl_tsc.dqn import DQNConfig, epsilon, learn_step
+from marl_tsc.dqn import DQNConfig, epsilon, learn_step, learning_rate
 from marl_tsc.env import OPTION_DEFAULTS, OPTION_NAMES, TrafficSignalEnv
 from marl_tsc.files import file_digest
 from marl_tsc.learner import (
@@ -350,7 +350,8 @@ def run_training(
     def learn_once(active: list[int]) -> None:
         if len(learner.buffer) >= config.dqn.batch_size:
             batch = learner.buffer.sample(config.dqn.batch_size, learner.rng, config.dqn.independent)
-            loss = learn_step(learner.q, learner.target, learner.optimizer, batch, config.dqn)
+            lr = learning_rate(learner.decisions, config.dqn)
+            loss = learn_step(learner.q, learner.target, learner.optimizer, batch, config.dqn, lr)
             learner.updates += 1
             for k in active:
                 running[k].losses.append(loss)

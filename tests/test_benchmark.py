@@ -316,3 +316,12 @@ def test_the_release_learner_ablations_change_one_setting(name, change, value):
     variant = load_preset(ROOT / "experiments" / "ablation_cities" / f"resco_city_release_{name}.toml")
     assert _preset_differences(variant, base) == {f"dqn.{change}"}
     assert getattr(variant.dqn, change) == value != getattr(base.dqn, change)
+
+
+def test_the_falling_learning_rate_preset_changes_only_the_schedule_of_the_shorter_discount():
+    folder = ROOT / "experiments" / "ablation_cities"
+    base = load_preset(folder / "resco_city_release_gamma95.toml")
+    variant = load_preset(folder / "resco_city_release_gamma95_lrdecay.toml")
+    assert _preset_differences(variant, base) == {"dqn.lr_end"}
+    assert (variant.dqn.learning_rate, variant.dqn.lr_end, base.dqn.lr_end) == (1e-3, 1e-4, None)
+    assert variant.dqn.lr_decay_decisions == 100 * 3600 // variant.env["delta"]

@@ -16,6 +16,7 @@ from marl_tsc.dqn import (
     ReplayBuffer,
     epsilon,
     huber,
+    learning_rate,
     q_rows,
     select_actions,
     td_target,
@@ -133,6 +134,37 @@ def test_epsilon_schedule_endpoints():
     assert epsilon(10**7, config) == pytest.approx(0.05)
     values = [epsilon(k, config) for k in range(0, 30_000, 1000)]
     assert all(a > b for a, b in itertools.pairwise(values))
+
+
+def test_learning_rate_is_constant_or_falls_linearly_then_stays():
+    assert learning_rate(10**6, DQNConfig(learning_rate=0.01)) == 0.01  # no lr_end: the paper's constant
+    config = DQNConfig(learning_rate=1e-3, lr_end=1e-4, lr_decay_decisions=1000)
+    assert learning_rate(0, config) == pytest.approx(1e-3)
+    assert learning_rate(500, config) == pytest.approx(5.5e-4)
+    assert learning_rate(1000, config) == pytest.approx(1e-4)
+    assert learning_rate(10**6, config) == pytest.approx(1e-4)
+    with pytest.raises(ValueError, match="lr_end"):
+        DQNConfig(lr_end=0.0)
+    with pytest.raises(ValueError, match="lr_decay_decisions"):
+        DQNConfig(lr_end=1e-4, lr_decay_decisions=0)
+
+
+def test_training_steps_with_the_scheduled_learning_rate():
+    """The optimizer takes each step with the schedule's rate: a schedule that stays at
+    ``learning_rate`` trains bit for bit as the constant rate does, a falling one otherwise."""
+
+    def trained(**dqn):
+        config = DQNConfig(optimizer="adam", learning_rate=1e-2, **TINY_DQN, **dqn)
+        return train(TrainConfig(episodes=1, seed=3, env_options={"horizon": 300}, dqn=config))
+
+    constant, flat = trained(), trained(lr_end=1e-2, lr_decay_decisions=5)
+    falling = trained(lr_end=1e-5, lr_decay_decisions=5)
+    assert falling.updates > 5 and falling.decisions > 5
+    assert falling.optimizer.param_groups[0]["lr"] == pytest.approx(1e-5)
+    assert constant.optimizer.param_groups[0]["lr"] == 1e-2
+    pairs = list(zip(constant.q.parameters(), flat.q.parameters(), falling.q.parameters(), strict=True))
+    assert all(torch.equal(a, b) for a, b, _ in pairs)
+    assert not all(torch.equal(a, c) for a, _, c in pairs)
 
 
 def test_batched_forward_equals_per_agent_forward():
