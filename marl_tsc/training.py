@@ -264,6 +264,11 @@ def run_identity(config: TrainConfig, env: TrafficSignalEnv) -> dict[str, Any]:
     }
 
 
+ADDED_DEFAULTS = {"env": OPTION_DEFAULTS, "dqn": json.loads(json.dumps(asdict(DQNConfig())))}
+"""The default of every env option and DQN hyper-parameter, which an identity recorded before
+the setting existed is compared with."""
+
+
 def check_identity(trained: dict[str, Any] | None, now: dict[str, Any], config: TrainConfig) -> None:
     """ValueError naming every field in which this run differs from the one the checkpoint
     holds (a checkpoint written before identities were recorded is not checked)."""
@@ -274,8 +279,9 @@ def check_identity(trained: dict[str, Any] | None, now: dict[str, Any], config: 
         if key == "net" or key not in trained:
             continue
         if isinstance(value, dict):
-            # an env option added since the checkpoint was written had its default value then
-            was = {**(OPTION_DEFAULTS if key == "env" else {}), **trained[key]}
+            # an env option or hyper-parameter added since the checkpoint was written had its
+            # default value then (each is added with the default that keeps earlier behaviour)
+            was = {**ADDED_DEFAULTS.get(key, {}), **trained[key]}
             differ += [f"{key}.{k}: {was.get(k)!r} -> {v!r}" for k, v in value.items() if was.get(k) != v]
         elif trained[key] != value:
             shown = {

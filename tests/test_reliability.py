@@ -164,3 +164,17 @@ def test_an_identity_older_than_an_env_option_compares_with_the_options_default(
     check_identity(old, {**same, "overlap_learning": False, "validation_metric": "avg_queue"}, config)
     with pytest.raises(ValueError, match=r"env.timing: 'paper' -> 'fixed_step'"):
         check_identity(old, {**same, "env": {**same["env"], "timing": "fixed_step"}}, config)
+
+
+def test_an_identity_older_than_a_hyper_parameter_compares_with_its_default(tmp_path):
+    """A checkpoint written before the learning-rate schedule existed trained at a constant
+    rate: resuming it without a schedule goes on, with one it is refused, naming it."""
+    config = TrainConfig(checkpoint=tmp_path / "model.pt")
+    old = {"seed": 0, "dqn": {"gamma": 0.99, "learning_rate": 0.001}}
+    schedule = {"lr_end": None, "lr_decay_decisions": 36000}  # the defaults
+    now = {"seed": 0, "dqn": {"gamma": 0.99, "learning_rate": 0.001, **schedule}}
+    check_identity(old, now, config)
+    with pytest.raises(ValueError, match=r"dqn.lr_end: None -> 0.0001"):
+        check_identity(old, {**now, "dqn": {**now["dqn"], "lr_end": 1e-4}}, config)
+    with pytest.raises(ValueError, match=r"dqn.gamma: 0.99 -> 0.95"):
+        check_identity(old, {**now, "dqn": {**now["dqn"], "gamma": 0.95}}, config)
