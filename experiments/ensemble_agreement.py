@@ -30,10 +30,8 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from marl_tsc.controllers import DQNController
 from marl_tsc.dqn import q_rows
-from marl_tsc.env import TrafficSignalEnv
-from marl_tsc.evaluation import plan
+from marl_tsc.evaluation import evaluation_run
 from marl_tsc.learner import ensemble_state, load_checkpoint, model_state, model_to_use, q_network
 from marl_tsc.presets import load_preset
 from marl_tsc.tables import markdown_table
@@ -60,10 +58,7 @@ def members_of(args: argparse.Namespace) -> tuple[list[str], list[dict]]:
 def decisions(net: str, drive: Path, preset: str, seed: int) -> tuple[np.ndarray, np.ndarray, float]:
     """Observations (n, obs_dim) and action masks (n, n_actions) of every agent at every decision
     of one greedy episode of ``drive`` on ``seed``, and the episode's delay (s/veh)."""
-    options = {"dqn": {"checkpoint": str(drive)}}
-    (task,) = plan(net, None, ["dqn"], 1, env_options=load_preset(preset).env, controller_options=options)
-    model = DQNController(checkpoint=drive)
-    env = TrafficSignalEnv(net=net, **task.env_options)
+    env, model = evaluation_run(net, "dqn", {"checkpoint": str(drive)}, load_preset(preset).env, seed)
     observations, infos = env.reset(seed=seed)
     model.reset(env, seed)
     obs, masks = [], []

@@ -36,9 +36,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from marl_tsc.controllers import make_controller  # noqa: E402
-from marl_tsc.env import TrafficSignalEnv  # noqa: E402
-from marl_tsc.evaluation import plan  # noqa: E402
+from marl_tsc.evaluation import evaluation_run  # noqa: E402
 from marl_tsc.files import json_object  # noqa: E402
 from marl_tsc.isolation import in_fresh_simulator  # noqa: E402
 from marl_tsc.presets import load_preset  # noqa: E402
@@ -146,9 +144,7 @@ def inspect_episode(job: tuple[argparse.Namespace, dict, dict, int]) -> dict:
     the env broke (:attr:`marl_tsc.sim.Simulation.releases`; empty without ``release_rings``)."""
     args, options, settings, seed = job
     # the env options evaluation gives this controller (a program to load, a model's own options)
-    (task,) = plan(args.net, None, [args.controller], 1, seed, options, {args.controller: settings})
-    env = TrafficSignalEnv(net=args.net, **task.env_options)
-    controller = make_controller(args.controller, **settings)
+    env, controller = evaluation_run(args.net, args.controller, settings, options, seed)
     observations, infos = env.reset(seed=seed)
     controller.reset(env, seed)
     simulation = env.simulation  # the env lets go of it when the episode ends; its releases stay

@@ -22,9 +22,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from marl_tsc.controllers import DQNController
-from marl_tsc.env import TrafficSignalEnv
-from marl_tsc.evaluation import plan
+from marl_tsc.evaluation import evaluation_run
 from marl_tsc.presets import load_preset
 
 
@@ -39,11 +37,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--light", required=True, help="the agent (traffic light id) to trace")
     parser.add_argument("--every", type=int, default=100, help="seconds between rows")
     args = parser.parse_args(argv)
-    options = {"dqn": {"checkpoint": args.checkpoint}}
     preset_env = load_preset(args.preset).env
-    (task,) = plan(args.net, None, ["dqn"], 1, env_options=preset_env, controller_options=options)
-    model = DQNController(checkpoint=args.checkpoint)
-    env = TrafficSignalEnv(net=args.net, **task.env_options)
+    env, model = evaluation_run(args.net, "dqn", {"checkpoint": args.checkpoint}, preset_env, args.seed)
     width = model.obs_dim - model.n_actions - 1  # the per-lane counts come first, then phase, minutes
 
     print("| time s | max count | summed counts | minutes in green | Q | Q, minutes <= 1 | Q, counts <= 10 |")

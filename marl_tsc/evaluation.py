@@ -83,6 +83,15 @@ class EpisodeTask:
     controller_options: dict = field(default_factory=dict, hash=False)
     model: str = ""
 
+    def env_kwargs(self) -> dict[str, Any]:
+        """The arguments of the :class:`~marl_tsc.env.TrafficSignalEnv` this episode runs in."""
+        return {
+            "net": self.net,
+            "demand": self.pattern,
+            "route_files": list(self.route_files) or None,
+            **self.env_options,
+        }
+
 
 _controllers: dict[str, Controller] = {}  # per worker process: built once, reset every episode
 
@@ -98,13 +107,7 @@ def episode_task(task: EpisodeTask) -> dict[str, Any]:
     key = json.dumps([task.controller, task.controller_options], sort_keys=True, default=str)
     if key not in _controllers:
         _controllers[key] = make_controller(task.controller, **task.controller_options)
-    env_kwargs = {
-        "net": task.net,
-        "demand": task.pattern,
-        "route_files": list(task.route_files) or None,
-        **task.env_options,
-    }
-    metrics, sumo_s = in_fresh_simulator(_fresh_episode, (_controllers[key], env_kwargs, task.seed))
+    metrics, sumo_s = in_fresh_simulator(_fresh_episode, (_controllers[key], task.env_kwargs(), task.seed))
     row = {k: getattr(task, k) for k in KEY}
     timing = {"wall_s": time.perf_counter() - start, "sumo_s": sumo_s}
     return {**row, **{m: metrics[m] for m in METRICS}, **timing}
@@ -172,6 +175,22 @@ def plan(
                 for run in range(runs)
             ]
     return tasks
+
+
+def evaluation_run(
+    net: str,
+    controller: str,
+    settings: dict | None = None,
+    env_options: dict | None = None,
+    seed: int = EVALUATION_SEED,
+) -> tuple[TrafficSignalEnv, Controller]:
+    """The env (not reset yet) and the controller of one evaluation run of ``controller``
+    (options ``settings``) on ``net`` with SUMO seed ``seed``, set up as :func:`plan` sets it up:
+    ``env_options``, then what the controller adds (a program to load, a model's own options).
+    For scripts that step a run themselves to look inside it; reset both with ``seed``."""
+    settings = settings or {}
+    (task,) = plan(net, None, [controller], 1, seed, env_options, {controller: settings})
+    return TrafficSignalEnv(**task.env_kwargs()), make_controller(controller, **settings)
 
 
 def _read_rows(path: Path) -> list[dict]:
