@@ -342,6 +342,8 @@ class TrafficSignalEnv(ParallelEnv):
         self._reward = REWARDS[self.options.reward]
         reads = {*getattr(self._observe, "reads", ()), *getattr(self._reward, "reads", ())}
         self._read_waiting = "waiting" in reads  # one more read per lane, only when used
+        self._read_backlog = "backlog" in reads  # one more read per watched edge, only when used
+        self._backlog: np.ndarray | None = None
         observation_space = self._observe.space()
         self.observation_spaces = {a: observation_space for a in self.possible_agents}
         self.action_spaces = {a: spaces.Discrete(self.layout.max_actions) for a in self.possible_agents}
@@ -410,6 +412,7 @@ class TrafficSignalEnv(ParallelEnv):
         self._returns = dict.fromkeys(self.possible_agents, 0.0)  # per agent, for infos["episode"]
         self._decisions = 0
         self._reading = self._sim.read_lanes(self._read_waiting)
+        self._backlog = self._sim.read_backlog(self.layout.edges) if self._read_backlog else None
         self.agents = list(self.possible_agents)
         self._state = self._snapshot()
         observations = self._observations(self._state)
@@ -477,6 +480,7 @@ class TrafficSignalEnv(ParallelEnv):
 
     def _finish_step(self) -> tuple[dict, dict, dict, dict, dict]:
         self._reading = self._sim.read_lanes(self._read_waiting)
+        self._backlog = self._sim.read_backlog(self.layout.edges) if self._read_backlog else None
         previous, self._state = self._state, self._snapshot()
         observations = self._observations(self._state)
         reward_values = self._reward(previous, self._state)
@@ -629,6 +633,7 @@ class TrafficSignalEnv(ParallelEnv):
 
     def _snapshot(self) -> TrafficState:
         machines = self._machines.values()
+        backlog = None if self._backlog is None else self.layout.edge_rows @ self._backlog.astype(np.float32)
         return TrafficState(
             time=self._reading.time,
             halting=self.layout.gather(self._reading.halting).astype(np.float32),
@@ -641,6 +646,7 @@ class TrafficSignalEnv(ParallelEnv):
             if self._reading.waiting is None
             else self.layout.gather(self._reading.waiting).astype(np.float32),
             outgoing_halting=self.layout.gather_outgoing(self._reading.halting).astype(np.float32),
+            backlog=backlog,
         )
 
     def _observations(self, state: TrafficState) -> dict[str, np.ndarray]:

@@ -259,6 +259,41 @@ class QueueMovingWaitAndPhaseObservation(QueueMovingAndPhaseObservation):
         return np.concatenate([base[:, :lanes], wait, base[:, lanes:]], axis=1)
 
 
+@register_observation("queue_moving_backlog_phase")
+class QueueMovingBacklogAndPhaseObservation(QueueMovingAndPhaseObservation):
+    """``queue_moving_phase`` with the insertion backlog on the agent's lanes.
+
+    ## Description
+    After the halting and moving vehicles per lane, one entry: the vehicles waiting to be
+    inserted onto the edges of the agent's lanes (:attr:`marl_tsc.state.TrafficState.backlog`),
+    the part of a queue at a network entry that no lane count sees (the lane is full, the rest
+    waits outside). Then the phase and its time in green, as in ``queue_moving_phase``.
+    Pairs with reward ``neg_queue_backlog``.
+
+    ## Observation Space
+    ``Box(0, inf, shape=(2 * max_lanes + 1 + max_actions + 1,), float32)``.
+
+    | index                             | meaning                                   | unit     |
+    |-----------------------------------|-------------------------------------------|----------|
+    | 0 .. max_lanes-1                  | halting vehicles per incoming lane        | vehicles |
+    | max_lanes .. 2*max_lanes-1        | moving vehicles per incoming lane         | vehicles |
+    | 2*max_lanes                       | vehicles waiting to be inserted           | vehicles |
+    | 2*max_lanes+1 .. +max_actions     | 1 for the current phase, else 0           | -        |
+    | last                              | time in the current green / 60            | minutes  |
+    """
+
+    reads = ("backlog",)
+
+    def space(self) -> spaces.Box:
+        width = 2 * self.layout.max_lanes + 1 + self.layout.max_actions + 1
+        return spaces.Box(0.0, np.inf, shape=(width,), dtype=np.float32)
+
+    def __call__(self, state: TrafficState) -> np.ndarray:
+        base = super().__call__(state)
+        lanes = 2 * self.layout.max_lanes
+        return np.concatenate([base[:, :lanes], state.backlog[:, None], base[:, lanes:]], axis=1)
+
+
 @register_observation("queue_moving_out_phase")
 class QueueMovingOutAndPhaseObservation(QueueMovingAndPhaseObservation):
     """``queue_moving_phase`` with the halting vehicles on each outgoing lane.

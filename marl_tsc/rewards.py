@@ -101,6 +101,28 @@ def negative_wait(previous: TrafficState, state: TrafficState) -> np.ndarray:
 negative_wait.reads = ("waiting",)
 
 
+@register_reward("neg_queue_backlog")
+def negative_queue_and_backlog(previous: TrafficState, state: TrafficState) -> np.ndarray:
+    """Minus the total queue and the insertion backlog after the action.
+
+    ## Reward
+    ``R_t = -(L_{t+1} + B_{t+1})``: ``neg_queue``'s halting vehicles on the agent's lanes, plus
+    ``B``, the vehicles waiting to be inserted onto the edges of those lanes (no room to enter
+    the network there; :attr:`marl_tsc.state.TrafficState.backlog`), at the next decision step.
+    Units: vehicles. A full entry lane holds only so many vehicles, so under ``neg_queue`` an
+    approach starved at a network entry costs no more the longer it is starved; its backlog
+    grows, and the delay metric counts its wait (departure delay). Not the paper's reward.
+
+    Returns:
+        float32 array of shape (n_agents,).
+    """
+    del previous
+    return (-(state.total_halting + state.backlog)).astype(np.float32)
+
+
+negative_queue_and_backlog.reads = ("backlog",)
+
+
 @register_reward("pressure")
 def negative_pressure(previous: TrafficState, state: TrafficState) -> np.ndarray:
     """Minus the agent's pressure after the action: queue in, minus queue out.

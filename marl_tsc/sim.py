@@ -451,6 +451,13 @@ class Simulation:
             waits = np.fromiter(map(lane.getWaitingTime, lanes), dtype=np.float64, count=len(lanes))
         return LaneReading(time=self.time(), halting=halting, vehicles=vehicles, waiting=waits)
 
+    def read_backlog(self, edges: tuple[str, ...]) -> np.ndarray:
+        """Vehicles waiting to be inserted onto each of ``edges`` (their departure is delayed:
+        no room where they would enter), shape (len(edges),), int64: SUMO's insertion backlog,
+        which no lane count sees."""
+        pending = self._api().edge.getPendingVehicles
+        return np.fromiter((len(pending(e)) for e in edges), dtype=np.int64, count=len(edges))
+
     def time(self) -> float:
         """Current simulation time in seconds."""
         return float(self._api().simulation.getTime())

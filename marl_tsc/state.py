@@ -38,6 +38,10 @@ class AgentLayout:
             p serves its k-th lane: an incoming lane that one of the phase's green links leaves
             from, or an upstream lane feeding such a lane's edge (:func:`upstream_feeds`); each
             lane once per phase, as longest-queue-first counts them. Zero for padding.
+        edges: the edges of the agents' lanes (incoming, then upstream), each once, in the order
+            found.
+        edge_rows: shape (n_agents, n_edges), float32; 1 where ``edges[e]`` holds one of agent
+            a's lanes (incoming or upstream), so ``edge_rows @ per_edge`` sums per agent.
     """
 
     agents: tuple[str, ...]
@@ -50,6 +54,8 @@ class AgentLayout:
     out_index: np.ndarray
     out_mask: np.ndarray
     phase_lanes: np.ndarray
+    edges: tuple[str, ...]
+    edge_rows: np.ndarray
 
     @classmethod
     def build(
@@ -92,8 +98,26 @@ class AgentLayout:
                 lanes_served = {junction.link_at[i].from_lane for i in green}
                 for lane in (*lanes_served, *feeding_lanes(junction, green, feeds)):
                     served[row, p, column[lane]] = 1.0
+        own = [(*network.junctions[a].incoming_lanes, *feeding[a]) for a in agents]
+        edges = tuple(dict.fromkeys(network.lanes[lane].edge for lanes_of in own for lane in lanes_of))
+        edge_rows = np.zeros((len(agents), len(edges)), dtype=np.float32)
+        column_of = {edge: e for e, edge in enumerate(edges)}
+        for row, lanes_of in enumerate(own):
+            for lane in lanes_of:
+                edge_rows[row, column_of[network.lanes[lane].edge]] = 1.0
         return cls(
-            agents, lanes, index, mask, actions, len(incoming), neighbours, out_index, out_mask, served
+            agents,
+            lanes,
+            index,
+            mask,
+            actions,
+            len(incoming),
+            neighbours,
+            out_index,
+            out_mask,
+            served,
+            edges,
+            edge_rows,
         )
 
     @property
@@ -201,6 +225,10 @@ class TrafficState:
         outgoing_halting: shape (n_agents, max_out), float32; halting vehicles on each outgoing
             lane of the agent (:attr:`AgentLayout.out_index`), zero in padding; None where the
             state was built without it.
+        backlog: shape (n_agents,), float32; vehicles waiting to be inserted onto the edges of
+            the agent's lanes (:meth:`marl_tsc.sim.Simulation.read_backlog`): the queue at a
+            network entry that has spilled out of the network; None unless the observation or
+            reward reads it (``reads = ("backlog",)``).
     """
 
     time: float
@@ -210,6 +238,7 @@ class TrafficState:
     time_in_phase: np.ndarray
     waiting: np.ndarray | None = None
     outgoing_halting: np.ndarray | None = None
+    backlog: np.ndarray | None = None
 
     @property
     def total_halting(self) -> np.ndarray:

@@ -325,3 +325,12 @@ def test_the_falling_learning_rate_preset_changes_only_the_schedule_of_the_short
     assert _preset_differences(variant, base) == {"dqn.lr_end"}
     assert (variant.dqn.learning_rate, variant.dqn.lr_end, base.dqn.lr_end) == (1e-3, 1e-4, None)
     assert variant.dqn.lr_decay_decisions == 100 * 3600 // variant.env["delta"]
+
+
+def test_the_backlog_preset_changes_only_the_observation_and_reward_of_the_shorter_discount():
+    folder = ROOT / "experiments" / "ablation_cities"
+    base = load_preset(folder / "resco_city_release_gamma95.toml")
+    variant = load_preset(folder / "resco_city_release_gamma95_backlog.toml")
+    assert _preset_differences(variant, base) == {"env.observation", "env.reward"}
+    chosen = (variant.env["observation"], variant.env["reward"])
+    assert chosen == ("queue_moving_backlog_phase", "neg_queue_backlog")

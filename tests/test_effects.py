@@ -113,6 +113,28 @@ def test_waiting_reward_and_observation_are_sumos_lane_waiting_times(make_env):
     assert not plain._read_waiting, "the default observation and reward do not pay for the read"
 
 
+def test_backlog_reward_and_observation_count_the_vehicles_waiting_to_be_inserted(make_env):
+    env = make_env(horizon=900, reward="neg_queue_backlog", observation="queue_moving_backlog_phase")
+    assert env.observation_space("C").shape == (2 * 12 + 1 + 8 + 1,)
+    entries = ("N-C", "E-C", "S-C", "W-C")
+    assert env.layout.edges == entries
+    env.reset(seed=2)
+    api, seen = env.simulation.api, 0
+    while env.agents:
+        obs, rewards, _, _, _ = env.step({"C": 0})  # one phase: the others spill out of the network
+        if not env.agents:
+            break
+        queues = sum(api.lane.getLastStepHaltingNumber(lane) for lane in LANES)
+        backlog = sum(len(api.edge.getPendingVehicles(edge)) for edge in entries)
+        assert rewards["C"] == -(queues + backlog)
+        assert obs["C"][24] == backlog
+        seen += backlog > 0
+    assert seen > 20
+    assert not make_env(horizon=60)._read_backlog, (
+        "the default observation and reward do not pay for the read"
+    )
+
+
 def test_time_to_teleport_takes_effect(make_env):
     def teleports(seconds):
         env = make_env(horizon=400, time_to_teleport=seconds)

@@ -160,3 +160,24 @@ def test_phase_demand_counts_what_each_phase_serves_upstream_included(split_appr
         assert all(halting[p] >= feeding for p in north)
         north_upstream = max(north_upstream, feeding)
     assert north and north_upstream > 10
+
+
+def test_the_backlog_is_counted_on_the_edges_of_the_agents_lanes_only(split_approach):
+    """Vehicles enter the north approach on F->N, 170 m before the light: its backlog is the
+    agent's when the upstream lanes are watched, and not without them."""
+    net, routes = split_approach
+    kwargs = {"net": net, "route_files": [routes], "horizon": 600}
+    seen = {}
+    for upstream in (0.0, 200.0):
+        env = marl_tsc.parallel_env(**kwargs, observation="queue_moving_backlog_phase", upstream=upstream)
+        own = env.layout.edges
+        assert set(own) == {"MC", "EC", "SC", "WC", *(("NM", "FN") if upstream else ())}
+        env.reset(seed=1)
+        api, seen[upstream], where = env.simulation.api, 0, 2 * env.layout.max_lanes
+        while env.agents:
+            obs, _, _, _, _ = env.step({"C": 1})  # starve the north approach
+            if env.agents:
+                assert obs["C"][where] == sum(len(api.edge.getPendingVehicles(edge)) for edge in own)
+                seen[upstream] = max(seen[upstream], len(api.edge.getPendingVehicles("FN")))
+        env.close()
+    assert seen[200.0] > 0, "the starved approach spills out of the network at F"
