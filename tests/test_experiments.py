@@ -344,3 +344,18 @@ def test_without_vehicles_runs_tiny(tmp_path):
     )  # fmt: skip
     assert "few.sumocfg as it is, preset resco" in as_is and "| dqn_s0 |" in as_is
     assert not (tmp_path / "as_is" / "few.rou.xml").exists(), "the scenario's own routes, no copy"
+
+
+def test_entry_backlog_runs_tiny(tmp_path):
+    """The paper intersection for 60 s under its fixed program: nobody waits at a decision step
+    (vehicles inserted a second or two late still add departure delay between them)."""
+    config = _tiny_config(tmp_path)
+    stdout = _run("experiments/entry_backlog.py", "--net", str(config), "--controller", "fixed")
+    assert "no vehicle waited to be inserted" in stdout
+    delay, time_loss, departure = (
+        float(stdout.split(word)[1].split()[0]) for word in ("delay ", "loss ", "+ departure delay ")
+    )
+    assert delay == pytest.approx(time_loss + departure, abs=0.11) and time_loss > 0
+    command = [sys.executable, "experiments/entry_backlog.py", "--net", str(config)]
+    refused = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
+    assert refused.returncode == 2 and "--controller dqn needs --checkpoint" in refused.stderr
