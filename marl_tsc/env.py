@@ -411,8 +411,7 @@ class TrafficSignalEnv(ParallelEnv):
         self._next_ring_check = self._begin + DEADLOCK_CHECK_S
         self._returns = dict.fromkeys(self.possible_agents, 0.0)  # per agent, for infos["episode"]
         self._decisions = 0
-        self._reading = self._sim.read_lanes(self._read_waiting)
-        self._backlog = self._sim.read_backlog(self.layout.edges) if self._read_backlog else None
+        self._read_traffic()
         self.agents = list(self.possible_agents)
         self._state = self._snapshot()
         observations = self._observations(self._state)
@@ -479,8 +478,7 @@ class TrafficSignalEnv(ParallelEnv):
                 machine.tick(float(max(0, elapsed - green_from[agent])))
 
     def _finish_step(self) -> tuple[dict, dict, dict, dict, dict]:
-        self._reading = self._sim.read_lanes(self._read_waiting)
-        self._backlog = self._sim.read_backlog(self.layout.edges) if self._read_backlog else None
+        self._read_traffic()
         previous, self._state = self._state, self._snapshot()
         observations = self._observations(self._state)
         reward_values = self._reward(previous, self._state)
@@ -630,6 +628,12 @@ class TrafficSignalEnv(ParallelEnv):
         for machine, yellow in zip(self._machines.values(), in_yellow, strict=True):
             if not yellow:
                 machine.tick(float(steps))
+
+    def _read_traffic(self) -> None:
+        """Read the traffic at a decision step: every watched lane (and their waiting times when
+        used), and the insertion backlog on the agents' edges when used."""
+        self._reading = self._sim.read_lanes(self._read_waiting)
+        self._backlog = self._sim.read_backlog(self.layout.edges) if self._read_backlog else None
 
     def _snapshot(self) -> TrafficState:
         machines = self._machines.values()
