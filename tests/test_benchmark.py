@@ -334,3 +334,12 @@ def test_the_backlog_preset_changes_only_the_observation_and_reward_of_the_short
     assert _preset_differences(variant, base) == {"env.observation", "env.reward"}
     chosen = (variant.env["observation"], variant.env["reward"])
     assert chosen == ("queue_moving_backlog_phase", "neg_queue_backlog")
+
+
+def test_the_backlog_reward_preset_changes_only_the_reward_of_the_shorter_discount():
+    folder = ROOT / "experiments" / "ablation_cities"
+    base = load_preset(folder / "resco_city_release_gamma95.toml")
+    variant = load_preset(folder / "resco_city_release_gamma95_backlog_reward.toml")
+    assert _preset_differences(variant, base) == {"env.reward"}
+    chosen = (variant.env["observation"], variant.env["reward"])
+    assert chosen == ("queue_moving_phase", "neg_queue_backlog")
