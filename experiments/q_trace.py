@@ -39,7 +39,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     preset_env = load_preset(args.preset).env
     env, model = evaluation_run(args.net, "dqn", {"checkpoint": args.checkpoint}, preset_env, args.seed)
-    width = model.obs_dim - model.n_actions - 1  # the per-lane counts come first, then phase, minutes
+    # the per-lane counts come first, then the phase, the minutes in green, and with option
+    # junction_id the agent's one-hot last
+    one_hot = len(env.possible_agents) if env.options.junction_id else 0
+    minutes = model.obs_dim - one_hot - 1
+    width = minutes - model.n_actions
 
     print("| time s | max count | summed counts | minutes in green | Q | Q, minutes <= 1 | Q, counts <= 10 |")
     print("|---|---|---|---|---|---|---|")
@@ -51,10 +55,10 @@ def main(argv: list[str] | None = None) -> int:
         if now >= next_row and args.light in observations:
             obs = observations[args.light]
             short, capped = obs.copy(), obs.copy()
-            short[-1] = min(short[-1], 1.0)
+            short[minutes] = min(short[minutes], 1.0)
             capped[:width] = np.minimum(capped[:width], 10)
             cells = [" ".join(f"{v:.1f}" for v in model.q_values(o[None])[0]) for o in (obs, short, capped)]
-            print(f"| {now:.0f} | {obs[:width].max():g} | {obs[:width].sum():g} | {obs[-1]:.2f} | "
+            print(f"| {now:.0f} | {obs[:width].max():g} | {obs[:width].sum():g} | {obs[minutes]:.2f} | "
                   + " | ".join(cells) + " |")  # fmt: skip
             next_row += args.every
         observations, _, _, _, infos = env.step(model.act(observations, infos))

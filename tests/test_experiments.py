@@ -359,3 +359,28 @@ def test_entry_backlog_runs_tiny(tmp_path):
     command = [sys.executable, "experiments/entry_backlog.py", "--net", str(config)]
     refused = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
     assert refused.returncode == 2 and "--controller dqn needs --checkpoint" in refused.stderr
+
+
+def test_q_trace_reads_the_minutes_in_green_before_the_junction_one_hot(tmp_path):
+    """With option junction_id the observation ends with the agent's one-hot (1.0 on the paper
+    intersection's one agent), not with the minutes in green: the minutes column must not read it."""
+    config = _tiny_config(tmp_path)
+    preset = tmp_path / "junction_id.toml"
+    preset.write_text(
+        "[env]\ndelta = 10\nyellow = 3\ntiming = 'fixed_step'\ntime_to_teleport = -1\nphases = 'auto'\n"
+        "observation = 'queue_moving_phase'\njunction_id = true\n"
+        "[dqn]\nbatch_size = 16\n[train]\nepisodes = 1\n"
+    )
+    bench = tmp_path / "bench"
+    _run(
+        "-m", "marl_tsc.benchmark", "--net", str(config), "--preset", str(preset), "--seeds", "0",
+        "--runs", "1", "--baselines", "max_pressure", "--no-tune", "--out", str(bench), "--no-progress",
+    )  # fmt: skip
+    model = bench / "tiny" / "models" / "s0" / "model.pt"
+    stdout = _run(
+        "experiments/q_trace.py", "--net", str(config), "--checkpoint", str(model),
+        "--preset", str(preset), "--seed", "5", "--light", "C", "--every", "10",
+    )  # fmt: skip
+    rows = [line.split("|") for line in stdout.splitlines() if line.startswith("| ") and line[2].isdigit()]
+    minutes = [float(cells[4]) for cells in rows]
+    assert len(minutes) >= 4 and minutes[0] == 0.0 and max(minutes) < 1.0, minutes
