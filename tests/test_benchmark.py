@@ -343,3 +343,13 @@ def test_the_backlog_reward_preset_changes_only_the_reward_of_the_shorter_discou
     assert _preset_differences(variant, base) == {"env.reward"}
     chosen = (variant.env["observation"], variant.env["reward"])
     assert chosen == ("queue_moving_phase", "neg_queue_backlog")
+
+
+def test_the_shipped_backlog_preset_is_the_measured_ablation():
+    """The shipped preset resolves to the settings the ablation file was measured with."""
+    shipped = load_preset("resco_city_release_backlog")
+    measured = load_preset(
+        ROOT / "experiments" / "ablation_cities" / "resco_city_release_gamma95_backlog_reward.toml"
+    )
+    assert _preset_differences(shipped, measured) == set()
+    assert _preset_differences(shipped, load_preset("resco_city_release")) == {"env.reward", "dqn.gamma"}
