@@ -9,8 +9,10 @@ backlog); the delay metric counts that wait as departure delay, but no lane coun
 every decision step this reads every waiting vehicle's departure edge, and prints, for the
 edges with the most backlog, the mean number of vehicles waiting there per decision step and
 whether the edge holds one of the agents' lanes (:attr:`marl_tsc.state.AgentLayout.edges`:
-what observation ``queue_moving_backlog_phase`` sums). Then the run's delay, time loss and
-departure delay (s/veh).
+what observation ``queue_moving_backlog_phase`` sums). Then the run's delay split into time
+loss and departure delay, each over every scheduled vehicle (s/veh). Not ``delay`` minus the
+``time_loss`` metric: that metric averages the arrived vehicles only, so the difference also
+holds the time lost by vehicles still driving at the end, which is large where a run stalls.
 """
 
 from __future__ import annotations
@@ -31,7 +33,8 @@ def backlog_by_edge(
     net: str, controller: str, settings: dict, env_options: dict, seed: int
 ) -> tuple[Counter, int, dict, tuple[str, ...]]:
     """Vehicles waiting to be inserted, summed over the decision steps of one run, by departure
-    edge; the number of decision steps; the run's metrics; the edges of the agents' lanes."""
+    edge; the number of decision steps; the run's trip totals at its end
+    (:meth:`marl_tsc.sim.Simulation.trip_totals`); the edges of the agents' lanes."""
     env, policy = evaluation_run(net, controller, settings, env_options, seed)
     observations, infos = env.reset(seed=seed)
     policy.reset(env, seed)
@@ -44,7 +47,7 @@ def backlog_by_edge(
                 waiting.update(api.vehicle.getRoute(v)[0] for v in api.simulation.getPendingVehicles())
     finally:
         env.close()
-    return waiting, steps, next(iter(infos.values()))["metrics"], env.layout.edges
+    return waiting, steps, env.last_trip_totals, env.layout.edges
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -62,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--controller dqn needs --checkpoint")
     settings = {"checkpoint": args.checkpoint} if args.checkpoint else {}
     env_options = load_preset(args.preset).env if args.preset else {}
-    waiting, steps, metrics, watched = backlog_by_edge(
+    waiting, steps, totals, watched = backlog_by_edge(
         args.net, args.controller, settings, env_options, args.seed
     )
     header = ("edge", "vehicles waiting, mean per decision", "an agent's lane")
@@ -71,8 +74,12 @@ def main(argv: list[str] | None = None) -> int:
         for edge, total in waiting.most_common(args.top)
     ]
     print(markdown_table(header, rows) if rows else "no vehicle waited to be inserted")
-    delay, time_loss = metrics["delay"], metrics["time_loss"]
-    print(f"delay {delay:.1f} s/veh = time loss {time_loss:.1f} + departure delay {delay - time_loss:.1f}")
+    vehicles = max(1, totals["vehicles"])
+    delay, departure = totals["delay"] / vehicles, totals["depart_delay"] / vehicles
+    print(
+        f"delay {delay:.1f} s/veh = time loss {delay - departure:.1f} + departure delay {departure:.1f}"
+        f" (over {totals['vehicles']:.0f} scheduled vehicles: arrived, driving or never inserted)"
+    )
     return 0
 
 

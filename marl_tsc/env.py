@@ -358,6 +358,9 @@ class TrafficSignalEnv(ParallelEnv):
         self.episode_seed: int | None = None
         self._sim: Simulation | None = None
         self._last_sumo_s = 0.0  # the last ended episode's seconds inside SUMO's step
+        # the last ended episode's Simulation.trip_totals() at its end (s summed over vehicles, and
+        # "vehicles"): what its delay came from, with the departure delay alone; {} before one ends
+        self.last_trip_totals: dict[str, float] = {}
         self._machines: dict[str, PhaseMachine] = {}
         self._state: TrafficState | None = None
         self._reading: LaneReading | None = None
@@ -500,6 +503,7 @@ class TrafficSignalEnv(ParallelEnv):
         if done:
             summary = self._summary()
             self._last_sumo_s = self._sim.stepping_s
+            self.last_trip_totals = self._sim.trip_totals()  # e.g. the departure delay alone
             for agent, info in infos.items():
                 info["metrics"] = dict(summary)
                 info["episode"] = EpisodeStatistics(

@@ -520,7 +520,10 @@ class Simulation:
         - ``delay``: time loss + departure delay;
         - ``travel_time``: from the scheduled departure to the arrival (or to now): duration +
           departure delay;
-        - ``waiting_time``: seconds stopped on the way (speed < 0.1 m/s) + departure delay.
+        - ``waiting_time``: seconds stopped on the way (speed < 0.1 m/s) + departure delay;
+        - ``depart_delay``: the departure delay alone, so that ``delay - depart_delay`` is the
+          time loss of every scheduled vehicle (the ``time_loss`` metric averages the arrived
+          ones only).
 
         A never-inserted vehicle adds the time since its scheduled departure to each.
         """
@@ -531,6 +534,7 @@ class Simulation:
             "delay": trips["time_loss"] + trips["depart_delay"],
             "travel_time": trips["duration"] + trips["depart_delay"],
             "waiting_time": trips["waiting_time"] + trips["depart_delay"],
+            "depart_delay": trips["depart_delay"],
         }
         totals = {k: v * count if count else 0.0 for k, v in arrived.items()}
         vehicle, now = sumo.vehicle, self.time()
@@ -544,6 +548,7 @@ class Simulation:
             float(vehicle.getParameter(v, "device.tripinfo.waitingTime")) + w
             for v, w in zip(running, waited, strict=True)
         )
+        totals["depart_delay"] += sum(waited)
         pending = sumo.simulation.getPendingVehicles()  # their departure delay runs until now
         held = sum(vehicle.getDepartDelay(v) for v in pending)
         for key in totals:

@@ -199,6 +199,10 @@ def test_delay_matches_sumos_tripinfo_and_counts_vehicles_never_inserted(mixed, 
         theirs, _ = _tripinfo_total(tripinfo, field)
         assert totals[ours] == pytest.approx(theirs + pending * now, abs=0.01 * trips + 1), ours
     assert totals["waiting_time"] > pending * now > 0  # the vehicles held at the red light waited
+    # the departure delay alone: tripinfo's departDelay (counted twice by _tripinfo_total)
+    doubled, _ = _tripinfo_total(tripinfo, "departDelay")
+    assert totals["depart_delay"] == pytest.approx(doubled / 2 + pending * now, abs=0.01 * trips + 1)
+    assert totals["depart_delay"] > pending * now and totals["delay"] > totals["depart_delay"]
 
 
 def test_sumocfg_brings_its_routes_and_time_window(mixed, tmp_path, make_env):
@@ -215,6 +219,10 @@ def test_sumocfg_brings_its_routes_and_time_window(mixed, tmp_path, make_env):
         _, _, _, _, infos = env.step(dict.fromkeys(env.agents, 0))
     assert infos["J0_0"]["metrics"]["seconds"] == 150.0
     assert infos["J0_0"]["time"] == 250.0
+    # the trip totals the episode's delay came from stay readable after the simulation closed
+    totals = env.last_trip_totals
+    assert totals["vehicles"] > 0 and 0 <= totals["depart_delay"] < totals["delay"]
+    assert totals["delay"] / totals["vehicles"] == pytest.approx(infos["J0_0"]["metrics"]["delay"])
 
 
 @pytest.mark.parametrize(
