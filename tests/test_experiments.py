@@ -33,6 +33,22 @@ def _tiny_config(folder: Path) -> Path:
     return config
 
 
+TINY_ENV = "[env]\ndelta = 10\nyellow = 3\ntiming = 'fixed_step'\ntime_to_teleport = -1\nphases = 'auto'\n"
+
+
+def _tiny_benchmark(folder: Path, config: Path, name: str, settings: str) -> tuple[Path, Path]:
+    """A benchmark of 1 training seed and max-pressure on ``config``, under a preset written to
+    ``folder/name``: 10-s fixed steps plus ``settings`` (TOML; more [env] keys come first).
+    Returns the preset and the benchmark's folder."""
+    preset, bench = folder / name, folder / "bench"
+    preset.write_text(TINY_ENV + settings)
+    _run(
+        "-m", "marl_tsc.benchmark", "--net", str(config), "--preset", str(preset), "--seeds", "0",
+        "--runs", "1", "--baselines", "max_pressure", "--no-tune", "--out", str(bench), "--no-progress",
+    )  # fmt: skip
+    return preset, bench
+
+
 def test_speed_benchmark_runs_tiny(tmp_path):
     stdout = _run(
         "experiments/speed.py",
@@ -243,18 +259,14 @@ def test_junction_deadlock_lists_the_ring_the_env_broke():
 
 def test_model_selection_runs_tiny(tmp_path):
     config = _tiny_config(tmp_path)
-    preset = tmp_path / "keep.toml"
-    preset.write_text(
-        "[env]\ndelta = 10\nyellow = 3\ntiming = 'fixed_step'\ntime_to_teleport = -1\nphases = 'auto'\n"
+    preset, bench = _tiny_benchmark(
+        tmp_path,
+        config,
+        "keep.toml",
         "[dqn]\nbatch_size = 16\n"
         "[train]\nepisodes = 2\nvalidate_every = 1\nvalidation_runs = 1\nvalidation_metric = 'delay'\n"
-        "keep_validated = true\nensemble = 2\n"
+        "keep_validated = true\nensemble = 2\n",
     )
-    bench = tmp_path / "bench"
-    _run(
-        "-m", "marl_tsc.benchmark", "--net", str(config), "--preset", str(preset), "--seeds", "0",
-        "--runs", "1", "--baselines", "max_pressure", "--no-tune", "--out", str(bench), "--no-progress",
-    )  # fmt: skip
     assert sorted(p.name for p in (bench / "tiny" / "models" / "s0").glob("model.ep*.pt")) == [
         "model.ep0001.pt",
         "model.ep0002.pt",
@@ -365,17 +377,13 @@ def test_q_trace_reads_the_minutes_in_green_before_the_junction_one_hot(tmp_path
     """With option junction_id the observation ends with the agent's one-hot (1.0 on the paper
     intersection's one agent), not with the minutes in green: the minutes column must not read it."""
     config = _tiny_config(tmp_path)
-    preset = tmp_path / "junction_id.toml"
-    preset.write_text(
-        "[env]\ndelta = 10\nyellow = 3\ntiming = 'fixed_step'\ntime_to_teleport = -1\nphases = 'auto'\n"
+    preset, bench = _tiny_benchmark(
+        tmp_path,
+        config,
+        "junction_id.toml",
         "observation = 'queue_moving_phase'\njunction_id = true\n"
-        "[dqn]\nbatch_size = 16\n[train]\nepisodes = 1\n"
+        "[dqn]\nbatch_size = 16\n[train]\nepisodes = 1\n",
     )
-    bench = tmp_path / "bench"
-    _run(
-        "-m", "marl_tsc.benchmark", "--net", str(config), "--preset", str(preset), "--seeds", "0",
-        "--runs", "1", "--baselines", "max_pressure", "--no-tune", "--out", str(bench), "--no-progress",
-    )  # fmt: skip
     model = bench / "tiny" / "models" / "s0" / "model.pt"
     stdout = _run(
         "experiments/q_trace.py", "--net", str(config), "--checkpoint", str(model),
