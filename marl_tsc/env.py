@@ -501,9 +501,9 @@ class TrafficSignalEnv(ParallelEnv):
         infos = self._infos()
         self._capture_view()
         if done:
-            summary = self._summary()
+            self.last_trip_totals = self._sim.trip_totals()
+            summary = self._summary(self.last_trip_totals)
             self._last_sumo_s = self._sim.stepping_s
-            self.last_trip_totals = self._sim.trip_totals()  # e.g. the departure delay alone
             for agent, info in infos.items():
                 info["metrics"] = dict(summary)
                 info["episode"] = EpisodeStatistics(
@@ -564,8 +564,9 @@ class TrafficSignalEnv(ParallelEnv):
             return self._metrics.summary(float("nan"))
         return self._summary()
 
-    def _summary(self) -> dict[str, float]:
-        totals = self._sim.trip_totals()
+    def _summary(self, totals: dict[str, float] | None = None) -> dict[str, float]:
+        """The metrics now, from ``totals`` (:meth:`Simulation.trip_totals`; read when None)."""
+        totals = totals or self._sim.trip_totals()
         per_vehicle = {
             k: totals[k] / max(1, totals["vehicles"]) for k in ("delay", "travel_time", "waiting_time")
         }
