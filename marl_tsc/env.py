@@ -566,7 +566,8 @@ class TrafficSignalEnv(ParallelEnv):
 
     def _summary(self, totals: dict[str, float] | None = None) -> dict[str, float]:
         """The metrics now, from ``totals`` (:meth:`Simulation.trip_totals`; read when None)."""
-        totals = totals or self._sim.trip_totals()
+        if totals is None:
+            totals = self._sim.trip_totals()
         per_vehicle = {
             k: totals[k] / max(1, totals["vehicles"]) for k in ("delay", "travel_time", "waiting_time")
         }
