@@ -140,6 +140,20 @@ def plan(
     Each controller is handed the scenario, its network and the env options, and says which
     options it needs on top (a SUMO program to load, or the options a model was trained with);
     an option the caller gave that a model contradicts is a :class:`ControllerError`."""
+    tasks, _ = _checked_plan(net, demands, controllers, runs, seed, env_options, controller_options)
+    return tasks
+
+
+def _checked_plan(
+    net: str,
+    demands: Sequence[str] | None,
+    controllers: Sequence[str],
+    runs: int,
+    seed: int,
+    env_options: dict | None,
+    controller_options: dict[str, dict] | None,
+) -> tuple[list[EpisodeTask], dict[str, Controller]]:
+    """:func:`plan`'s tasks and the controllers it built and checked, by name."""
     if runs < 1:
         raise ValueError(f"--runs must be >= 1, got {runs}")
     env_options = dict(env_options or {})
@@ -174,7 +188,7 @@ def plan(
                 )
                 for run in range(runs)
             ]
-    return tasks
+    return tasks, built
 
 
 def evaluation_run(
@@ -188,9 +202,10 @@ def evaluation_run(
     (options ``settings``) on ``net`` with SUMO seed ``seed``, set up as :func:`plan` sets it up:
     ``env_options``, then what the controller adds (a program to load, a model's own options).
     For scripts that step a run themselves to look inside it; reset both with ``seed``."""
-    settings = settings or {}
-    (task,) = plan(net, None, [controller], 1, seed, env_options, {controller: settings})
-    return TrafficSignalEnv(**task.env_kwargs()), make_controller(controller, **settings)
+    (task,), built = _checked_plan(
+        net, None, [controller], 1, seed, env_options, {controller: settings or {}}
+    )
+    return TrafficSignalEnv(**task.env_kwargs()), built[controller]
 
 
 def _read_rows(path: Path) -> list[dict]:
