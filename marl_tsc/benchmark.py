@@ -30,7 +30,9 @@ Written under ``--out``:
   runs of every baseline configuration, ``search.csv`` with their means, ``tuned.json`` with
   the options selected).
 
-Everything resumes: a finished model trains no further, evaluated runs are not rerun.
+Everything resumes: a finished model trains no further, evaluated runs are not rerun. The
+trainings run longest first (the scenarios with the most signalised junctions start first), so
+that a short one, not a long one, is left running alone at the end.
 """
 
 from __future__ import annotations
@@ -167,14 +169,31 @@ def plan_benchmark(
     baselines: tuple[str, ...] = BASELINES,
 ) -> tuple[list[ModelJob], list[EvaluationPlan], dict[str, str]]:
     """The models to train and the evaluations to run; every scenario is read (and refused with
-    its reason) before anything is simulated. Returns jobs, plans and net -> scenario name."""
-    jobs, plans, names = [], [], {}
+    its reason) before anything is simulated. Returns jobs, plans and net -> scenario name.
+
+    Plans keep the order of ``nets``. Jobs are ordered longest first: the scenarios with the
+    most agents (signalised junctions, the best predictor of an episode's cost we have without
+    simulating) train first, ties in the order of ``nets``, each scenario's seeds in the order
+    of ``seeds``. So with fewer workers than jobs the trainings that start last are the short
+    ones, and fewer cores idle at the end while one long training finishes. Each training is
+    deterministic given its job, so the order changes wall time only."""
+    plans, names, agents, labels_of = [], {}, {}, {}
     for net in nets:
-        name = _scenario_name(TrafficSignalEnv(net=net, **preset.env))
+        env = TrafficSignalEnv(net=net, **preset.env)
+        name = _scenario_name(env)
         if name in names.values():
             raise ValueError(f"--net names scenario {name!r} twice")
-        names[net] = name
+        names[net], agents[net] = name, len(env.possible_agents)
         labels = {f"{LEARNER}_s{seed}": f"{name}/{LEARNER}_s{seed}" for seed in seeds}
+        labels_of[net] = labels
+        plans.append(
+            EvaluationPlan(
+                net, None, (*labels, *baselines), runs, out / name / "eval", REFERENCE, models=labels
+            )
+        )
+    jobs = []
+    for net in sorted(nets, key=lambda n: -agents[n]):
+        name, labels = names[net], labels_of[net]
         for seed in seeds:
             folder = out / name / "models" / f"s{seed}"
             config = training_config(
@@ -188,11 +207,6 @@ def plan_benchmark(
                 progress_position=len(jobs),
             )
             jobs.append(ModelJob(labels[f"{LEARNER}_s{seed}"], config, folder / "training.csv"))
-        plans.append(
-            EvaluationPlan(
-                net, None, (*labels, *baselines), runs, out / name / "eval", REFERENCE, models=labels
-            )
-        )
     return jobs, plans, names
 
 

@@ -364,3 +364,16 @@ def test_the_backlog_recipe_with_rings_standing_differs_from_the_shipped_one_by_
     }
     assert _preset_differences(rings_stand, load_preset("resco_city")) == {"env.reward", "dqn.gamma"}
     assert not rings_stand.env.get("release_rings", False)
+
+
+def test_the_scenarios_with_most_agents_train_first_and_plans_keep_the_command_line_order(
+    tiny_sumocfg, tmp_path
+):
+    jobs, plans, names = plan_benchmark(
+        load_preset("resco"), [str(tiny_sumocfg), "grid2x2"], [0, 3], tmp_path, 2, 1, False, ("max_pressure",)
+    )
+    grid = names["grid2x2"]
+    assert [j.label for j in jobs] == [f"{grid}/dqn_s0", f"{grid}/dqn_s3", "tiny/dqn_s0", "tiny/dqn_s3"]
+    assert [j.config.progress_position for j in jobs] == [0, 1, 2, 3]
+    assert [p.net for p in plans] == [str(tiny_sumocfg), "grid2x2"]
+    assert plans[1].models == {"dqn_s0": f"{grid}/dqn_s0", "dqn_s3": f"{grid}/dqn_s3"}
