@@ -172,8 +172,8 @@ def plan_benchmark(
     its reason) before anything is simulated. Returns jobs, plans and net -> scenario name.
 
     Plans keep the order of ``nets``. Jobs are ordered longest first: the scenarios with the
-    most agents (signalised junctions, the best predictor of an episode's cost we have without
-    simulating) train first, ties in the order of ``nets``, each scenario's seeds in the order
+    most agents (signalised junctions: a proxy for an episode's cost that needs no
+    simulation) train first, ties in the order of ``nets``, each scenario's seeds in the order
     of ``seeds``. So with fewer workers than jobs the trainings that start last are the short
     ones, and fewer cores idle at the end while one long training finishes. Each training is
     deterministic given its job, so the order changes wall time only."""
