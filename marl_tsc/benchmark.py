@@ -11,7 +11,8 @@ learner trains once per training seed; the baselines (max-pressure, the network'
 (validation-selected on the preset's validation seeds) run on the same evaluation seeds (common
 random numbers). Before that, every baseline is tuned (:mod:`marl_tsc.tuning`, grid
 :data:`marl_tsc.tuning.CITY_GRIDS`) on the validation seeds the learner's models are selected on
-(200000+), by the same metric, and runs with the options it selected (``--no-tune``: defaults).
+(200000+), by the same metric, and runs with the options it selected (``--no-tune``: defaults);
+the tuning's runs share one pool with the trainings (below).
 Written under ``--out``:
 
 - ``summary.csv``: one row per scenario and controller (and training seed, for the learner):
@@ -30,9 +31,15 @@ Written under ``--out``:
   runs of every baseline configuration, ``search.csv`` with their means, ``tuned.json`` with
   the options selected).
 
-Everything resumes: a finished model trains no further, evaluated runs are not rerun. The
-trainings run longest first (the scenarios with the most signalised junctions start first), so
-that a short one, not a long one, is left running alone at the end.
+Everything resumes: a finished model trains no further, evaluated runs are not rerun.
+
+Scheduling: the trainings and the tuning's validation runs, which do not depend on each other,
+run in one pool (:func:`marl_tsc.pipeline.train_models`, ``alongside``), the trainings handed
+out first, longest first (the scenarios with the most signalised junctions start first), the
+short tuning runs last, so they fill the cores that the last trainings leave idle (3 trainings
+on 2 cores: the third trains beside the tuning, not alone). The evaluations follow, once every
+model and every baseline's options are known. No number depends on the order: every training
+and every run is seeded by what it is.
 """
 
 from __future__ import annotations
@@ -53,12 +60,20 @@ from marl_tsc.executor import ExecutorError, add_arguments, check_count
 from marl_tsc.files import output_folder, write_csv, write_json, write_text
 from marl_tsc.learner import load_checkpoint, model_description
 from marl_tsc.metrics import GRIDLOCK_QUEUE
-from marl_tsc.pipeline import EvaluationPlan, ModelJob, Study, TrainedModel, run_study, training_config
+from marl_tsc.pipeline import (
+    EvaluationPlan,
+    ModelJob,
+    Study,
+    TrainedModel,
+    evaluate_plans,
+    train_models,
+    training_config,
+)
 from marl_tsc.plots import learning_curves
 from marl_tsc.presets import Preset, load_preset
 from marl_tsc.stats import paired
 from marl_tsc.tables import markdown_table, mean_ci
-from marl_tsc.tuning import CITY_GRIDS, tune, without_upstream
+from marl_tsc.tuning import CITY_GRIDS, TuningRun, without_upstream
 
 PROTOCOLS = {"resco": "resco"}
 """Protocol name -> the preset that fixes its env, learner and training budget."""
@@ -261,15 +276,19 @@ def _fmt(value: Any, digits: int = 1) -> str:
 
 def wall_line(study: Study) -> str:
     """The wall times of the call that wrote the report, and what it found already done (a
-    resumed benchmark reuses finished models and evaluation runs: its times are the call's own)."""
+    resumed benchmark reuses finished models and evaluation runs: its times are the call's own).
+    The baselines' tuning runs in the trainings' pool, so the two share one time."""
     models = list(study.trained.values())
     reused = sum(m.trained_now == 0 for m in models)
     episodes = sum(len(e.rows) for e in study.evaluations)
     ran = sum(e.ran for e in study.evaluations)
-    line = (
-        f"Wall time of this call: tuning {study.wall_s.get('tuning', 0.0):.0f} s, training "
-        f"{study.wall_s['training']:.0f} s, evaluation {study.wall_s['evaluation']:.0f} s."
+    wall = study.wall_s
+    first = (
+        f"training and the baselines' tuning (one pool) {wall['training_and_tuning']:.0f} s"
+        if "training_and_tuning" in wall
+        else f"training {wall['training']:.0f} s"
     )
+    line = f"Wall time of this call: {first}, evaluation {wall['evaluation']:.0f} s."
     if reused or ran < episodes:
         line += (
             f" It found {reused} of {len(models)} models trained and {episodes - ran} of {episodes} "
@@ -482,46 +501,62 @@ def benchmark(
         )
     out = output_folder(out)
     jobs, plans, names = plan_benchmark(learner, nets, seeds, out, runs, episodes, progress, tuple(baselines))
-    started = time.perf_counter()
     runs_each = (tuning_runs or max(learner.validation_runs, 1)) if tune_baselines else 0
+    tunings = []
     if tune_baselines:
         grids = {b: CITY_GRIDS[b] for b in baselines}
         if float(learner.env.get("upstream", 0.0)) <= 0:
             grids = without_upstream(grids)
-        for i, (plan, name) in enumerate(zip(plans, names.values(), strict=True)):
+        for plan, name in zip(plans, names.values(), strict=True):
             folder = out / name / "tuning"
-            tuning = tune(
-                plan.net,
-                None,
-                grids,
-                runs_each,
-                folder,
-                metric=learner.validation_metric,
-                env_options=learner.env,
-                workers=workers,
-                backend=backend,
-                address=address,
-                progress=progress,
+            tunings.append(
+                TuningRun(
+                    plan.net,
+                    None,
+                    grids,
+                    runs_each,
+                    folder,
+                    metric=learner.validation_metric,
+                    env_options=learner.env,
+                )
             )
-            write_csv(folder / "search.csv", tuning.rows)
-            write_json(folder / "tuned.json", tuning.selected)
-            plans[i] = dataclasses.replace(plan, options=tuning.selected)
-    tuning_wall = time.perf_counter() - started
-    study = run_study(
+    started = time.perf_counter()
+    trained, failures = train_models(
+        jobs,
+        workers=workers,
+        backend=backend,
+        address=address,
+        progress=progress,
+        alongside=[t.evaluation for t in tunings],
+    )
+    for i, tuning in enumerate(tunings):
+        selected = tuning.select(tuning.evaluation.finish())
+        write_csv(tuning.out / "search.csv", selected.rows)
+        write_json(tuning.out / "tuned.json", selected.selected)
+        plans[i] = dataclasses.replace(plans[i], options=selected.selected)
+    if failures:
+        raise RuntimeError(f"{failures[0]['task']} failed: {failures[0]['error']}")
+    first_wall = time.perf_counter() - started
+    study = evaluate_plans(
         jobs,
         plans,
+        trained,
         env_options=learner.env,
         workers=workers,
         backend=backend,
         address=address,
         progress=progress,
     )
+    study.wall_s = {
+        ("training_and_tuning" if tunings else "training"): first_wall,
+        **study.wall_s,
+        "total": time.perf_counter() - started,
+    }
     rows = [
         row
         for plan, evaluation, name in zip(plans, study.evaluations, names.values(), strict=True)
         for row in summary_rows(name, evaluation, study.trained, plan.controllers, plan.options)
     ]
-    study.wall_s["tuning"] = tuning_wall
     summary = write_csv(out / "summary.csv", rows, SUMMARY_COLUMNS)
     report_file = write_text(out / "report.md", report(study, names, rows, learner, out, protocol, runs_each))
     return {"rows": rows, "summary": summary, "report": report_file, "wall_s": study.wall_s}

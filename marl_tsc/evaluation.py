@@ -256,9 +256,128 @@ class Evaluation:
     ran: int
 
 
+class EvaluationRun:
+    """An evaluation opened, with its episodes still to run: :func:`evaluate` in three steps, so
+    that another caller's pool can run the episodes beside its own tasks (the benchmark runs the
+    baselines' tuning beside the trainings: :func:`marl_tsc.pipeline.train_models`).
+
+    Opening it checks every (controller, demand) (:func:`plan`), checks that ``out`` holds no
+    evaluation of another configuration, and reads the rows an earlier run finished: ``todo``
+    holds the :class:`EpisodeTask` still to run (give each to :func:`episode_task` in a worker),
+    :meth:`record` appends one finished episode's row to ``episodes.csv`` at once (so an
+    interrupted evaluation keeps it), and :meth:`finish` writes the summaries and the report.
+    The arguments are :func:`evaluate`'s; ``wall_s`` counts from opening to finishing."""
+
+    def __init__(
+        self,
+        net: str,
+        demands: Sequence[str] | None,
+        controllers: Sequence[str],
+        runs: int,
+        out: Path,
+        *,
+        seed: int = EVALUATION_SEED,
+        reference: str | None = "delay_based",
+        env_options: dict | None = None,
+        controller_options: dict[str, dict] | None = None,
+    ) -> None:
+        self.started = time.perf_counter()
+        self.out = output_folder(out)
+        self.controllers = list(controllers)
+        self.reference = reference
+        self.controller_options = controller_options or {}
+        self.tasks = plan(net, demands, controllers, runs, seed, env_options, controller_options)
+        config = {  # models are told apart by their rows' checkpoint hash, not by their paths
+            "net": str(net),
+            "seed": seed,
+            "env_options": env_options or {},
+            "controller_options": {
+                name: {k: v for k, v in options.items() if k != "checkpoint"}
+                for name, options in self.controller_options.items()
+            },
+        }
+        config_path = self.out / "config.json"
+        if config_path.exists():
+            previous = json.loads(config_path.read_text())
+            if previous != json.loads(json.dumps(config)):
+                raise ValueError(
+                    f"{self.out} holds an evaluation with another configuration ({previous}); "
+                    "use a new --out or delete the folder"
+                )
+        self.out.mkdir(parents=True, exist_ok=True)
+        write_json(config_path, config)
+        self.episodes = self.out / "episodes.csv"
+        models = {t.controller: t.model for t in self.tasks}
+        self.rows = _drop_other_models(self.episodes, _read_rows(self.episodes), models)
+        done = {tuple(str(r[k]) for k in KEY) for r in self.rows}
+        self.todo = [t for t in self.tasks if tuple(str(getattr(t, k)) for k in KEY) not in done]
+        self.failures: list[Outcome] = []
+        if not self.episodes.exists():
+            with self.episodes.open("w", newline="", encoding="utf-8") as handle:
+                csv.DictWriter(handle, fieldnames=list(COLUMNS)).writeheader()
+
+    def record(self, outcome: Outcome) -> None:
+        """Keep one finished episode of ``todo``: its row is appended to ``episodes.csv`` at
+        once; a failed one is kept as a failure (said on stderr), never dropped."""
+        if outcome.error is not None:
+            self.failures.append(outcome)
+            print(f"failed: {asdict(outcome.task)}: {outcome.error}", file=sys.stderr)
+            return
+        with self.episodes.open("a", newline="", encoding="utf-8") as handle:
+            csv.DictWriter(handle, fieldnames=list(COLUMNS)).writerow(outcome.result)
+        self.rows.append(outcome.result)
+
+    def finish(self) -> Evaluation:
+        """Summaries, paired differences, box plots and the report of every row this
+        configuration asks for (module docstring)."""
+        wanted = {tuple(str(getattr(t, k)) for k in KEY) for t in self.tasks}
+        rows = [r for r in self.rows if tuple(str(r[k]) for k in KEY) in wanted]
+        controllers, out, reference = self.controllers, self.out, self.reference
+        summary = summarize(rows, METRICS, by=("controller", "demand"))
+        comparison = paired(rows, METRICS, reference) if reference in controllers else []
+        files = {
+            "episodes": self.episodes,
+            "summary": write_csv(out / "summary.csv", summary),
+            "paired": write_csv(out / "paired.csv", comparison) if comparison else None,
+        }
+        demand_labels = list(dict.fromkeys(r["demand"] for r in rows))
+        if rows:
+            for metric in PLOT_METRICS:
+                files[f"box_{metric}"] = box_plots(
+                    rows, metric, controllers, demand_labels, out / f"box_{metric}.png"
+                )
+        wall = time.perf_counter() - self.started
+        forced = [c for c, o in self.controller_options.items() if o.get("force") and c in controllers]
+        ran = len(self.todo)
+        text = report(summary, comparison, controllers, demand_labels, ran, wall, self.failures, forced)
+        files["report"] = write_text(out / "report.md", text)
+        return Evaluation(
+            rows, summary, comparison, self.failures, {k: v for k, v in files.items() if v}, wall, ran
+        )
+
+
+def run_evaluation(
+    run: EvaluationRun,
+    *,
+    workers: int | None = None,
+    progress: bool = True,
+    backend: str = "local",
+    address: str | None = None,
+) -> Evaluation:
+    """Run an opened evaluation's episodes in a pool of its own (:func:`make_executor`) and
+    finish it."""
+    bar = _progress(len(run.todo), progress)
+    if run.todo:
+        for outcome in make_executor(backend, workers, address).run(episode_task, run.todo):
+            run.record(outcome)
+            bar.update(1)
+    bar.close()
+    return run.finish()
+
+
 def evaluate(
     net: str,
-    demands: Sequence[str],
+    demands: Sequence[str] | None,
     controllers: Sequence[str],
     runs: int,
     out: Path,
@@ -276,76 +395,18 @@ def evaluate(
 
     ``backend`` / ``address`` choose the executor (:func:`marl_tsc.executor.make_executor`);
     the results do not depend on it: every episode's seed is fixed by its run number."""
-    started = time.perf_counter()
-    out = output_folder(out)
-    tasks = plan(net, demands, controllers, runs, seed, env_options, controller_options)
-    executor = make_executor(backend, workers, address) if tasks else None
-    config = {  # models are told apart by their rows' checkpoint hash, not by their paths
-        "net": str(net),
-        "seed": seed,
-        "env_options": env_options or {},
-        "controller_options": {
-            name: {k: v for k, v in options.items() if k != "checkpoint"}
-            for name, options in (controller_options or {}).items()
-        },
-    }
-    config_path = out / "config.json"
-    if config_path.exists():
-        previous = json.loads(config_path.read_text())
-        if previous != json.loads(json.dumps(config)):
-            raise ValueError(
-                f"{out} holds an evaluation with another configuration ({previous}); "
-                "use a new --out or delete the folder"
-            )
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(config_path, config)
-
-    episodes = out / "episodes.csv"
-    rows = _drop_other_models(episodes, _read_rows(episodes), {t.controller: t.model for t in tasks})
-    done = {tuple(str(r[k]) for k in KEY) for r in rows}
-    todo = [t for t in tasks if tuple(str(getattr(t, k)) for k in KEY) not in done]
-    failures: list[Outcome] = []
-    columns = list(COLUMNS)
-    new_file = not episodes.exists()
-    with episodes.open("a", newline="", encoding="utf-8") as handle:
-        writer = csv.DictWriter(handle, fieldnames=columns)
-        if new_file:
-            writer.writeheader()
-            handle.flush()
-        bar = _progress(len(todo), progress)
-        for outcome in executor.run(episode_task, todo) if todo else ():
-            if outcome.error is None:
-                writer.writerow(outcome.result)
-                handle.flush()
-                rows.append(outcome.result)
-            else:
-                failures.append(outcome)
-                print(f"failed: {asdict(outcome.task)}: {outcome.error}", file=sys.stderr)
-            bar.update(1)
-        bar.close()
-
-    wanted = {tuple(str(getattr(t, k)) for k in KEY) for t in tasks}
-    rows = [r for r in rows if tuple(str(r[k]) for k in KEY) in wanted]
-    summary = summarize(rows, METRICS, by=("controller", "demand"))
-    comparison = paired(rows, METRICS, reference) if reference in controllers else []
-    files = {
-        "episodes": episodes,
-        "summary": write_csv(out / "summary.csv", summary),
-        "paired": write_csv(out / "paired.csv", comparison) if comparison else None,
-    }
-    demand_labels = list(dict.fromkeys(r["demand"] for r in rows))
-    if rows:
-        for metric in PLOT_METRICS:
-            files[f"box_{metric}"] = box_plots(
-                rows, metric, list(controllers), demand_labels, out / f"box_{metric}.png"
-            )
-    wall = time.perf_counter() - started
-    forced = [c for c, o in (controller_options or {}).items() if o.get("force") and c in controllers]
-    text = report(summary, comparison, controllers, demand_labels, len(todo), wall, failures, forced)
-    files["report"] = write_text(out / "report.md", text)
-    return Evaluation(
-        rows, summary, comparison, failures, {k: v for k, v in files.items() if v}, wall, len(todo)
+    run = EvaluationRun(
+        net,
+        demands,
+        controllers,
+        runs,
+        out,
+        seed=seed,
+        reference=reference,
+        env_options=env_options,
+        controller_options=controller_options,
     )
+    return run_evaluation(run, workers=workers, progress=progress, backend=backend, address=address)
 
 
 def _drop_other_models(path: Path, rows: list[dict], models: dict[str, str]) -> list[dict]:

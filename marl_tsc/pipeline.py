@@ -1,4 +1,5 @@
-"""The one train-then-evaluate pipeline of every study (``replicate``, ``run``, ``sweep``).
+"""The one train-then-evaluate pipeline of every study (``replicate``, ``run``, ``sweep``,
+``benchmark``).
 
     models = [ModelJob("dqn_P1_s0", training_config(preset, "single", "P1", seed=0, ...))]
     plans = [EvaluationPlan("single", ("P1", "P4"), ("dqn_P1_s0", "max_pressure"), runs=100, out=...)]
@@ -6,13 +7,17 @@
 
 1. :func:`train_models` trains every model in worker processes (local pool or Ray); each resumes
    from its checkpoint, validates on validation seeds when its preset says so, and writes its
-   training log. A finished model trains no further.
-2. Every :class:`EvaluationPlan` runs its controllers, baselines and trained models by label,
-   on common random numbers (:func:`marl_tsc.evaluation.evaluate`). A trained model is scored
+   training log. A finished model trains no further. Opened evaluations can run their
+   episodes in the same pool, after the trainings (``alongside``: the benchmark's tuning).
+2. :func:`evaluate_plans`: every :class:`EvaluationPlan` runs its controllers, baselines and
+   trained models by label, on common random numbers (:func:`marl_tsc.evaluation.evaluate`),
+   each evaluation's episodes in a pool of its own. A trained model is scored
    with its validation-selected checkpoint; evaluation rows carry the checkpoint's hash, so a
    retrained model is evaluated anew and never with an older model's rows.
 
-Tables, plots and the report are the caller's (:mod:`marl_tsc.paper_report` for the paper).
+:func:`run_study` is the two steps in a row; the benchmark calls them one by one, with the
+baselines' tuning beside the trainings and the options it selected in the plans. Tables, plots
+and the report are the caller's (:mod:`marl_tsc.paper_report` for the paper).
 """
 
 from __future__ import annotations
@@ -27,14 +32,15 @@ from typing import Any
 
 from tqdm import tqdm
 
-from marl_tsc.evaluation import EVALUATION_SEED, Evaluation, evaluate, validate
-from marl_tsc.executor import make_executor
+from marl_tsc.evaluation import EVALUATION_SEED, Evaluation, EvaluationRun, episode_task, evaluate, validate
+from marl_tsc.executor import Outcome, default_workers, make_executor
 from marl_tsc.files import write_csv
 from marl_tsc.learner import load_checkpoint, model_to_use
 from marl_tsc.presets import Preset
 from marl_tsc.training import TrainConfig, train
 
 LEARNED = "dqn"  # the controller of every trained model
+TRAINING, EPISODE = "training", "episode"  # the two kinds of task in train_models' pool
 
 
 def training_config(
@@ -151,26 +157,59 @@ def train_models(
     backend: str = "local",
     address: str | None = None,
     progress: bool = True,
+    alongside: Sequence[EvaluationRun] = (),
 ) -> tuple[dict[str, TrainedModel], list[dict]]:
-    """Train every job (in parallel); returns the trained models by label and the failures."""
+    """Train every job (in parallel); returns the trained models by label and the failures.
+
+    ``alongside``: opened evaluations whose episodes run in the same pool, handed out after
+    every training (the shortest work last: it fills the cores that the last trainings leave
+    idle); each finished episode is recorded into its evaluation at once, which the caller then
+    finishes (:meth:`~marl_tsc.evaluation.EvaluationRun.finish`). The pool has ``workers``
+    processes (default: one per training, at least one per core when evaluations come along)."""
     trained: dict[str, TrainedModel] = {}
     failures: list[dict] = []
-    if not jobs:
+    episodes = [(i, task) for i, run in enumerate(alongside) for task in run.todo]
+    tasks = [(TRAINING, job) for job in jobs] + [(EPISODE, pair) for pair in episodes]
+    if not tasks:
         return trained, failures
-    executor = make_executor(backend, min(workers or len(jobs), len(jobs)), address)
+    size = workers or (max(len(jobs), default_workers()) if episodes else len(jobs))
+    executor = make_executor(backend, min(size, len(tasks)), address)
     started = time.perf_counter()
-    finished_before = 0
-    for done, outcome in enumerate(executor.run(train_task, list(jobs)), start=1):
+    finished_before = done = 0
+    bar = tqdm(
+        total=len(episodes),
+        desc="episodes beside the trainings",
+        unit="ep",
+        disable=not progress or not episodes,
+        file=sys.stderr,
+        position=len(jobs),
+    )
+    for outcome in executor.run(_work, tasks):
+        kind, item = outcome.task
+        if kind == EPISODE:
+            index, task = item
+            alongside[index].record(Outcome(task, outcome.result, outcome.error, outcome.attempts))
+            bar.update(1)
+            continue
+        done += 1
         if outcome.error is None:
             trained[outcome.result.label] = outcome.result
             finished_before += outcome.result.trained_now == 0
         else:
-            failures.append({"task": f"training {outcome.task.label}", "error": outcome.error})
-            print(f"training {outcome.task.label} failed: {outcome.error}", file=sys.stderr)
+            failures.append({"task": f"training {item.label}", "error": outcome.error})
+            print(f"training {item.label} failed: {outcome.error}", file=sys.stderr)
         if progress and done < len(jobs):
             line = _training_eta(done, len(jobs), time.perf_counter() - started, finished_before)
             tqdm.write(line, file=sys.stderr)
+    bar.close()
     return trained, failures
+
+
+def _work(task: tuple[str, Any]) -> Any:
+    """Worker entry point of :func:`train_models`' pool: a training (a :class:`ModelJob`) or an
+    evaluation episode (its evaluation's index and :class:`~marl_tsc.evaluation.EpisodeTask`)."""
+    kind, item = task
+    return train_task(item) if kind == TRAINING else episode_task(item[1])
 
 
 def _training_eta(done: int, total: int, elapsed: float, finished_before: int = 0) -> str:
@@ -217,6 +256,40 @@ def run_study(
     if failures and strict:
         raise RuntimeError(f"{failures[0]['task']} failed: {failures[0]['error']}")
     train_wall = time.perf_counter() - started
+    study = evaluate_plans(
+        models,
+        plans,
+        trained,
+        failures,
+        env_options=env_options,
+        workers=workers,
+        backend=backend,
+        address=address,
+        progress=progress,
+        strict=strict,
+    )
+    study.wall_s = {"training": train_wall, **study.wall_s, "total": time.perf_counter() - started}
+    return study
+
+
+def evaluate_plans(
+    models: Sequence[ModelJob],
+    plans: Sequence[EvaluationPlan],
+    trained: dict[str, TrainedModel],
+    failures: list[dict] | None = None,
+    *,
+    env_options: dict[str, Any] | None = None,
+    workers: int | None = None,
+    backend: str = "local",
+    address: str | None = None,
+    progress: bool = True,
+    strict: bool = True,
+) -> Study:
+    """Step 2 of :func:`run_study`: run every evaluation plan with ``env_options``, the models
+    of ``models`` that trained (``trained``, from :func:`train_models`) scored by their
+    validation-selected checkpoints; ``failures``, the trainings' own, are kept in the study.
+    ``wall_s`` holds ``evaluation`` (s)."""
+    failures = list(failures or [])
     labels = {job.label for job in models}
     evaluations = []
     for plan in plans:
@@ -250,8 +323,7 @@ def run_study(
             )
         failures += [{"task": f"{plan.out}: {f.task}", "error": f.error} for f in evaluation.failures]
         evaluations.append(evaluation)
-    wall = {"training": train_wall, "evaluation": sum(e.wall_s for e in evaluations)}
-    wall["total"] = time.perf_counter() - started
+    wall = {"evaluation": sum(e.wall_s for e in evaluations)}
     return Study(trained, evaluations, failures, wall, _profile(trained, evaluations))
 
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from marl_tsc.evaluation import METRICS, evaluate
+from marl_tsc.evaluation import METRICS, Evaluation, EvaluationRun, run_evaluation
 from marl_tsc.seeds import VALIDATION_BASE
 
 Grid = dict[str, list]
@@ -82,6 +82,63 @@ def without_upstream(grids: dict[str, Grid]) -> dict[str, Grid]:
     return kept
 
 
+class TuningRun:
+    """A tuning opened, with its validation runs still to run: :func:`tune` in steps, so that
+    another caller's pool can run them (the benchmark runs them beside its trainings).
+    ``evaluation`` is the :class:`~marl_tsc.evaluation.EvaluationRun` of every configuration;
+    :meth:`select` reads the finished evaluation. The arguments are :func:`tune`'s."""
+
+    def __init__(
+        self,
+        net: str,
+        demands: Sequence[str] | None,
+        grids: dict[str, Grid],
+        runs: int,
+        out: Path,
+        *,
+        metric: str = "delay",
+        env_options: dict | None = None,
+    ) -> None:
+        if metric not in METRICS:
+            raise ValueError(f"tuning metric {metric!r} unknown; expected one of {list(METRICS)}")
+        self.grids, self.metric, self.out = grids, metric, Path(out)
+        self.configs = configurations(grids)
+        options = {}
+        for label, (baseline, opts) in self.configs.items():
+            options[label] = {
+                "controller": baseline,
+                **{k: tuple(v) if isinstance(v, list) else v for k, v in opts.items()},
+            }
+        self.evaluation = EvaluationRun(
+            net,
+            demands,
+            list(self.configs),
+            runs,
+            out,
+            seed=VALIDATION_BASE,
+            reference=None,
+            env_options=env_options,
+            controller_options=options,
+        )
+
+    def select(self, result: Evaluation) -> Tuning:
+        """Per baseline the configuration with the lowest mean metric over every validation run
+        of ``result`` (this run's finished evaluation; all demands together). RuntimeError if
+        any of its episodes failed."""
+        if result.failures:
+            raise RuntimeError(f"{len(result.failures)} tuning episodes failed; see {self.out / 'report.md'}")
+        rows = []
+        for label, (baseline, opts) in self.configs.items():
+            mine = [r for r in result.rows if r["controller"] == label]
+            means = {m: sum(float(r[m]) for r in mine) / len(mine) for m in METRICS}
+            rows.append({"label": label, "baseline": baseline, "options": json.dumps(opts), **means})
+        best = {
+            baseline: min((r for r in rows if r["baseline"] == baseline), key=lambda r: r[self.metric])
+            for baseline in self.grids
+        }
+        return Tuning(rows, best)
+
+
 def tune(
     net: str,
     demands: Sequence[str] | None,
@@ -99,39 +156,8 @@ def tune(
     """Run every configuration of ``grids`` for ``runs`` validation runs on ``net`` / ``demands``
     into ``out`` (an evaluation folder; it resumes) and select, per baseline, the one with the
     lowest mean ``metric`` over all of them (all demands together)."""
-    if metric not in METRICS:
-        raise ValueError(f"tuning metric {metric!r} unknown; expected one of {list(METRICS)}")
-    configs = configurations(grids)
-    options = {}
-    for label, (baseline, opts) in configs.items():
-        options[label] = {
-            "controller": baseline,
-            **{k: tuple(v) if isinstance(v, list) else v for k, v in opts.items()},
-        }
-    result = evaluate(
-        net,
-        demands,
-        list(configs),
-        runs,
-        out,
-        workers=workers,
-        seed=VALIDATION_BASE,
-        reference=None,
-        env_options=env_options,
-        controller_options=options,
-        progress=progress,
-        backend=backend,
-        address=address,
+    run = TuningRun(net, demands, grids, runs, out, metric=metric, env_options=env_options)
+    result = run_evaluation(
+        run.evaluation, workers=workers, progress=progress, backend=backend, address=address
     )
-    if result.failures:
-        raise RuntimeError(f"{len(result.failures)} tuning episodes failed; see {out / 'report.md'}")
-    rows = []
-    for label, (baseline, opts) in configs.items():
-        mine = [r for r in result.rows if r["controller"] == label]
-        means = {m: sum(float(r[m]) for r in mine) / len(mine) for m in METRICS}
-        rows.append({"label": label, "baseline": baseline, "options": json.dumps(opts), **means})
-    best = {
-        baseline: min((r for r in rows if r["baseline"] == baseline), key=lambda r: r[metric])
-        for baseline in grids
-    }
-    return Tuning(rows, best)
+    return run.select(result)

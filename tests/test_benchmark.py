@@ -12,10 +12,11 @@ import sys
 
 import pytest
 
-from marl_tsc.benchmark import BASELINES, RESCO_PUBLISHED, SUMMARY_COLUMNS, main, plan_benchmark
+from marl_tsc import evaluation, pipeline
+from marl_tsc.benchmark import BASELINES, RESCO_PUBLISHED, SUMMARY_COLUMNS, benchmark, main, plan_benchmark
 from marl_tsc.files import package_data, read_toml, write_csv
 from marl_tsc.presets import TRAIN_KEYS, load_preset
-from marl_tsc.tuning import CITY_GRIDS, configurations
+from marl_tsc.tuning import CITY_GRIDS, configurations, tune, without_upstream
 from tests.conftest import ROOT, SINGLE
 
 
@@ -119,7 +120,10 @@ def test_report_and_curves(benchmark_run):
     assert "protocol `resco`, learner preset `resco`" in report
     assert "dqn over 2 training seeds" in report and "paired vs best baseline (" in report
     assert "dqn below the best baseline (" in report
-    assert "Wall time of this call: tuning" in report and "(resumed)" not in report
+    assert (
+        "Wall time of this call: training and the baselines' tuning (one pool)" in report
+        and "(resumed)" not in report
+    )
     assert (benchmark_run / "tiny" / "training.png").stat().st_size > 0
 
 
@@ -377,3 +381,57 @@ def test_the_scenarios_with_most_agents_train_first_and_plans_keep_the_command_l
     assert [j.config.progress_position for j in jobs] == [0, 1, 2, 3]
     assert [p.net for p in plans] == [str(tiny_sumocfg), "grid2x2"]
     assert plans[1].models == {"dqn_s0": f"{grid}/dqn_s0", "dqn_s3": f"{grid}/dqn_s3"}
+
+
+def test_the_tuning_runs_in_the_trainings_pool_after_them_and_records_what_tune_alone_does(
+    tiny_sumocfg, tmp_path, monkeypatch
+):
+    given = {"pipeline": [], "evaluation": []}
+
+    def spy(name, make_executor):
+        def make(*args, **kwargs):
+            executor = make_executor(*args, **kwargs)
+            run = executor.run
+
+            def recorded(fn, tasks):
+                tasks = list(tasks)
+                given[name].append(tasks)
+                return run(fn, tasks)
+
+            executor.run = recorded
+            return executor
+
+        return make
+
+    monkeypatch.setattr(pipeline, "make_executor", spy("pipeline", pipeline.make_executor))
+    monkeypatch.setattr(evaluation, "make_executor", spy("evaluation", evaluation.make_executor))
+    out = tmp_path / "bench"
+    chosen = ("max_pressure", "lqf")
+    benchmark(
+        [str(tiny_sumocfg)], [0, 1], out, episodes=1, runs=1, baselines=chosen, workers=2, progress=False
+    )
+    preset = load_preset("resco")
+    grids = {b: CITY_GRIDS[b] for b in chosen}
+    if float(preset.env.get("upstream", 0.0)) <= 0:
+        grids = without_upstream(grids)
+    (pool,) = given["pipeline"]  # one pool for the trainings and the tuning
+    assert [kind for kind, _ in pool] == ["training"] * 2 + ["episode"] * 3 * len(configurations(grids))
+    assert {task.controller for _, (_, task) in pool[2:]} == set(configurations(grids))
+    (evaluation_pool,) = given["evaluation"]  # then the evaluation, in a pool of its own
+    assert {task.controller for task in evaluation_pool} == {"dqn_s0", "dqn_s1", *chosen}
+    alone = tune(
+        str(tiny_sumocfg),
+        None,
+        grids,
+        3,
+        tmp_path / "alone",
+        env_options=preset.env,
+        workers=1,
+        progress=False,
+    )
+    shared = {r["label"]: r for r in _csv(out / "tiny" / "tuning" / "search.csv")}
+    assert len(shared) == len(alone.rows)
+    for row in alone.rows:
+        assert math.isclose(float(shared[row["label"]]["delay"]), row["delay"], rel_tol=1e-12)
+    tuned = json.loads((out / "tiny" / "tuning" / "tuned.json").read_text())
+    assert tuned == alone.selected
