@@ -435,3 +435,26 @@ def test_the_tuning_runs_in_the_trainings_pool_after_them_and_records_what_tune_
         assert math.isclose(float(shared[row["label"]]["delay"]), row["delay"], rel_tol=1e-12)
     tuned = json.loads((out / "tiny" / "tuning" / "tuned.json").read_text())
     assert tuned == alone.selected
+
+
+def test_the_benchmark_on_ray_equals_the_local_pool(ray_instance, tiny_sumocfg, tmp_path):
+    argv = ["--net", str(tiny_sumocfg), "--seeds", "0", "1", "--episodes", "1", "--runs", "1"]
+    argv += ["--baselines", "max_pressure", "lqf", "--workers", "2", "--no-progress"]
+    assert main([*argv, "--out", str(tmp_path / "local")]) == 0
+    assert main([*argv, "--backend", "ray", "--out", str(tmp_path / "ray")]) == 0
+    for path in ("summary.csv", "tiny/tuning/search.csv"):  # means summed in order of completion
+        ray, local = _csv(tmp_path / "ray" / path), _csv(tmp_path / "local" / path)
+        assert [list(r) for r in ray] == [list(r) for r in local] and len(ray) == len(local) > 0
+        for a, b in zip(ray, local, strict=True):
+            for key in a:
+                assert _close(a[key], b[key]), (path, key, a[key], b[key])
+    tuned = "tiny/tuning/tuned.json"
+    assert (tmp_path / "ray" / tuned).read_text() == (tmp_path / "local" / tuned).read_text()
+
+
+def _close(a: str, b: str) -> bool:
+    try:
+        x, y = float(a), float(b)
+    except ValueError:
+        return a == b
+    return math.isclose(x, y, rel_tol=1e-12) or (math.isnan(x) and math.isnan(y))
