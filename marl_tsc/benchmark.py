@@ -534,13 +534,12 @@ def benchmark(
         write_csv(tuning.out / "search.csv", selected.rows)
         write_json(tuning.out / "tuned.json", selected.selected)
         plans[i] = dataclasses.replace(plans[i], options=selected.selected)
-    if failures:
-        raise RuntimeError(f"{failures[0]['task']} failed: {failures[0]['error']}")
     first_wall = time.perf_counter() - started
-    study = evaluate_plans(
+    study = evaluate_plans(  # a failed training raises here, after the tuning was written
         jobs,
         plans,
         trained,
+        failures,
         env_options=learner.env,
         workers=workers,
         backend=backend,

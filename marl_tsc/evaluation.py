@@ -309,8 +309,8 @@ class EvaluationRun:
         self.episodes = self.out / "episodes.csv"
         models = {t.controller: t.model for t in self.tasks}
         self.rows = _drop_other_models(self.episodes, _read_rows(self.episodes), models)
-        done = {tuple(str(r[k]) for k in KEY) for r in self.rows}
-        self.todo = [t for t in self.tasks if tuple(str(getattr(t, k)) for k in KEY) not in done]
+        done = {_row_key(r) for r in self.rows}
+        self.todo = [t for t in self.tasks if _task_key(t) not in done]
         self.failures: list[Outcome] = []
         if not self.episodes.exists():
             with self.episodes.open("w", newline="", encoding="utf-8") as handle:
@@ -330,8 +330,8 @@ class EvaluationRun:
     def finish(self) -> Evaluation:
         """Summaries, paired differences, box plots and the report of every row this
         configuration asks for (module docstring)."""
-        wanted = {tuple(str(getattr(t, k)) for k in KEY) for t in self.tasks}
-        rows = [r for r in self.rows if tuple(str(r[k]) for k in KEY) in wanted]
+        wanted = {_task_key(t) for t in self.tasks}
+        rows = [r for r in self.rows if _row_key(r) in wanted]
         controllers, out, reference = self.controllers, self.out, self.reference
         summary = summarize(rows, METRICS, by=("controller", "demand"))
         comparison = paired(rows, METRICS, reference) if reference in controllers else []
@@ -354,6 +354,15 @@ class EvaluationRun:
         return Evaluation(
             rows, summary, comparison, self.failures, {k: v for k, v in files.items() if v}, wall, ran
         )
+
+
+def _task_key(task: EpisodeTask) -> tuple[str, ...]:
+    """What tells an episode apart (:data:`KEY`), as its row in ``episodes.csv`` reads it back."""
+    return tuple(str(getattr(task, k)) for k in KEY)
+
+
+def _row_key(row: dict) -> tuple[str, ...]:
+    return tuple(str(row[k]) for k in KEY)
 
 
 def run_evaluation(

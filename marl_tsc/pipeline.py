@@ -253,8 +253,6 @@ def run_study(
         address=None if local else address,
         progress=progress,
     )
-    if failures and strict:
-        raise RuntimeError(f"{failures[0]['task']} failed: {failures[0]['error']}")
     train_wall = time.perf_counter() - started
     study = evaluate_plans(
         models,
@@ -287,9 +285,12 @@ def evaluate_plans(
 ) -> Study:
     """Step 2 of :func:`run_study`: run every evaluation plan with ``env_options``, the models
     of ``models`` that trained (``trained``, from :func:`train_models`) scored by their
-    validation-selected checkpoints; ``failures``, the trainings' own, are kept in the study.
-    ``wall_s`` holds ``evaluation`` (s)."""
+    validation-selected checkpoints; ``failures``, the trainings' own, are kept in the study
+    (``strict``: the first raises RuntimeError before anything is evaluated). ``wall_s`` holds
+    ``evaluation`` (s)."""
     failures = list(failures or [])
+    if failures and strict:
+        raise RuntimeError(f"{failures[0]['task']} failed: {failures[0]['error']}")
     labels = {job.label for job in models}
     evaluations = []
     for plan in plans:
