@@ -165,15 +165,14 @@ def train_models(
     every training (the shortest work last: it fills the cores that the last trainings leave
     idle); each finished episode is recorded into its evaluation at once, which the caller then
     finishes (:meth:`~marl_tsc.evaluation.EvaluationRun.finish`). The pool has ``workers``
-    processes (default: one per training, at least one per core when evaluations come along)."""
+    processes (default: one per CPU core, as ``--workers`` says; never more than the tasks)."""
     trained: dict[str, TrainedModel] = {}
     failures: list[dict] = []
     episodes = [(i, task) for i, run in enumerate(alongside) for task in run.todo]
     tasks = [(TRAINING, job) for job in jobs] + [(EPISODE, pair) for pair in episodes]
     if not tasks:
         return trained, failures
-    size = workers or (max(len(jobs), default_workers()) if episodes else len(jobs))
-    executor = make_executor(backend, min(size, len(tasks)), address)
+    executor = make_executor(backend, min(workers or default_workers(), len(tasks)), address)
     started = time.perf_counter()
     finished_before = done = 0
     bar = tqdm(
