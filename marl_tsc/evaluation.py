@@ -312,6 +312,7 @@ class EvaluationRun:
         done = {_row_key(r) for r in self.rows}
         self.todo = [t for t in self.tasks if _task_key(t) not in done]
         self.failures: list[Outcome] = []
+        self.episode_s = 0.0  # wall seconds of the episodes recorded since opening, summed
         if not self.episodes.exists():
             with self.episodes.open("w", newline="", encoding="utf-8") as handle:
                 csv.DictWriter(handle, fieldnames=list(COLUMNS)).writeheader()
@@ -326,6 +327,7 @@ class EvaluationRun:
         with self.episodes.open("a", newline="", encoding="utf-8") as handle:
             csv.DictWriter(handle, fieldnames=list(COLUMNS)).writerow(outcome.result)
         self.rows.append(outcome.result)
+        self.episode_s += float(outcome.result["wall_s"])
 
     def finish(self) -> Evaluation:
         """Summaries, paired differences, box plots and the report of every row this
@@ -349,7 +351,9 @@ class EvaluationRun:
         wall = time.perf_counter() - self.started
         forced = [c for c, o in self.controller_options.items() if o.get("force") and c in controllers]
         ran = len(self.todo)
-        text = report(summary, comparison, controllers, demand_labels, ran, wall, self.failures, forced)
+        text = report(
+            summary, comparison, controllers, demand_labels, ran, wall, self.failures, forced, self.episode_s
+        )
         files["report"] = write_text(out / "report.md", text)
         return Evaluation(
             rows, summary, comparison, self.failures, {k: v for k, v in files.items() if v}, wall, ran
@@ -464,10 +468,16 @@ def report(
     wall_s: float,
     failures: list[Outcome],
     forced: Sequence[str] = (),
+    episode_s: float | None = None,
 ) -> str:
     """The Markdown report of an evaluation; ``forced``: trained models run on a network other
-    than their own (``--force``), said at the top."""
-    parts = ["# Evaluation", "", f"Episodes run now: {ran}; wall time {wall_s:.1f} s.", ""]
+    than their own (``--force``), said at the top. ``wall_s`` runs from opening the evaluation to
+    finishing it, so where its episodes shared a pool with other work (the benchmark's tuning
+    beside the trainings) it includes that work's time; ``episode_s``, the episodes' own wall
+    seconds summed over workers, does not."""
+    own = f" ({episode_s:.1f} s in its episodes, summed over workers)" if episode_s is not None else ""
+    timing = f"Episodes run now: {ran}{own}; wall time from opening to finishing {wall_s:.1f} s."
+    parts = ["# Evaluation", "", timing, ""]
     if forced:
         parts += [
             f"Generalisation: {', '.join(forced)} may run on a network they were not trained on (--force).",

@@ -383,6 +383,29 @@ def test_the_scenarios_with_most_agents_train_first_and_plans_keep_the_command_l
     assert plans[1].models == {"dqn_s0": f"{grid}/dqn_s0", "dqn_s3": f"{grid}/dqn_s3"}
 
 
+@pytest.mark.parametrize(("workers", "cores", "expected"), [(None, 2, 2), (None, 8, 4), (3, 2, 3)])
+def test_the_training_pool_has_one_process_per_core_unless_told(
+    workers, cores, expected, tiny_sumocfg, tmp_path, monkeypatch
+):
+    # --workers says "default: CPU cores": four trainings on two cores start two processes, not four
+    sizes = []
+
+    class Nothing:
+        def run(self, fn, tasks):
+            return iter(())
+
+    monkeypatch.setattr(pipeline, "default_workers", lambda: cores)
+
+    def make_executor(backend, size, address):
+        sizes.append(size)
+        return Nothing()
+
+    monkeypatch.setattr(pipeline, "make_executor", make_executor)
+    jobs, _, _ = plan_benchmark(load_preset("resco"), [str(tiny_sumocfg)], [0, 1, 2, 3], tmp_path, 1, 1)
+    pipeline.train_models(jobs, workers=workers, progress=False)
+    assert sizes == [expected]
+
+
 def test_the_tuning_runs_in_the_trainings_pool_after_them_and_records_what_tune_alone_does(
     tiny_sumocfg, tmp_path, monkeypatch
 ):
@@ -435,6 +458,12 @@ def test_the_tuning_runs_in_the_trainings_pool_after_them_and_records_what_tune_
         assert math.isclose(float(shared[row["label"]]["delay"]), row["delay"], rel_tol=1e-12)
     tuned = json.loads((out / "tiny" / "tuning" / "tuned.json").read_text())
     assert tuned == alone.selected
+    # its report says the tuning episodes' own time: the wall from opening holds the trainings'
+    own = sum(float(r["wall_s"]) for r in _csv(out / "tiny" / "tuning" / "episodes.csv"))
+    assert (
+        f"({own:.1f} s in its episodes, summed over workers)"
+        in (out / "tiny" / "tuning" / "report.md").read_text()
+    )
 
 
 def test_the_benchmark_on_ray_equals_the_local_pool(ray_instance, tiny_sumocfg, tmp_path):
