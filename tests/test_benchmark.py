@@ -360,9 +360,11 @@ def test_the_shipped_backlog_preset_is_the_measured_ablation():
 
 
 def test_the_backlog_recipe_with_rings_standing_differs_from_the_shipped_one_by_the_release():
-    rings_stand = load_preset(
+    rings_stand = load_preset("resco_city_backlog")
+    measured = load_preset(
         ROOT / "experiments" / "ablation_cities" / "resco_city_gamma95_backlog_reward.toml"
     )
+    assert _preset_differences(rings_stand, measured) == set()
     assert _preset_differences(rings_stand, load_preset("resco_city_release_backlog")) == {
         "env.release_rings"
     }
