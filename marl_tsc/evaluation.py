@@ -352,7 +352,7 @@ class EvaluationRun:
         forced = [c for c, o in self.controller_options.items() if o.get("force") and c in controllers]
         ran = len(self.todo)
         text = report(
-            summary, comparison, controllers, demand_labels, ran, wall, self.failures, forced, self.episode_s
+            summary, comparison, controllers, demand_labels, ran, wall, self.episode_s, self.failures, forced
         )
         files["report"] = write_text(out / "report.md", text)
         return Evaluation(
@@ -466,17 +466,19 @@ def report(
     demands: Sequence[str],
     ran: int,
     wall_s: float,
+    episode_s: float,
     failures: list[Outcome],
     forced: Sequence[str] = (),
-    episode_s: float | None = None,
 ) -> str:
     """The Markdown report of an evaluation; ``forced``: trained models run on a network other
     than their own (``--force``), said at the top. ``wall_s`` runs from opening the evaluation to
     finishing it, so where its episodes shared a pool with other work (the benchmark's tuning
     beside the trainings) it includes that work's time; ``episode_s``, the episodes' own wall
     seconds summed over workers, does not."""
-    own = f" ({episode_s:.1f} s in its episodes, summed over workers)" if episode_s is not None else ""
-    timing = f"Episodes run now: {ran}{own}; wall time from opening to finishing {wall_s:.1f} s."
+    timing = (
+        f"Episodes run now: {ran} ({episode_s:.1f} s in its episodes, summed over workers); "
+        f"wall time from opening to finishing {wall_s:.1f} s."
+    )
     parts = ["# Evaluation", "", timing, ""]
     if forced:
         parts += [
