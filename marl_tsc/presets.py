@@ -1,8 +1,13 @@
 """Presets: TOML files naming the env options, the learner's hyper-parameters and the training
-budget. ``python -m marl_tsc.presets NAME`` prints one resolved, every key with the file it
-comes from. Shipped presets live in ``experiments/presets/`` (in an installed wheel:
-``marl_tsc/data/presets/``) (``paper``: Table II exactly); any path
-to a ``.toml`` file works too. Unknown sections or keys are errors, named.
+budget. ``python -m marl_tsc.presets`` lists the shipped presets, each with its purpose;
+``python -m marl_tsc.presets NAME`` prints one resolved, every key with the file it comes from.
+The four shipped presets live in ``experiments/presets/`` (in an installed wheel:
+``marl_tsc/data/presets/``): ``paper`` (Table II exactly), ``robust`` (the paper intersection
+and generated networks), ``resco`` (RESCO's own setup, for comparison) and ``city`` (real
+cities; the benchmark's default). Any path to a ``.toml`` file works too (the ablations'
+variants in ``experiments/ablation_cities/`` run so). Unknown sections or keys are errors, named.
+
+A preset file may name its ``purpose = "..."`` in one line (not inherited).
 
 A preset may start with ``extends = "NAME"`` (a shipped preset) or ``extends = "PATH.toml"``
 (relative to the extending file): it then holds only what it changes. Its ``[env]``, ``[dqn]``
@@ -46,6 +51,8 @@ class Preset:
     ensemble: int = 0
     bases: tuple[Path, ...] = ()
     """The files this preset ``extends``, nearest first (empty for a preset that stands alone)."""
+    purpose: str = ""
+    """The file's own one-line ``purpose`` (empty where it names none)."""
 
 
 def available() -> list[str]:
@@ -77,11 +84,14 @@ def _preset_path(name_or_path: str | Path, relative_to: Path | None = None) -> P
 
 
 def _check_keys(path: Path, data: dict) -> None:
-    unknown = sorted(set(data) - {"extends", *SECTIONS})
+    unknown = sorted(set(data) - {"extends", "purpose", *SECTIONS})
     if unknown:
         raise ValueError(
-            f"{path}: unknown section(s) {unknown}; expected [env], [dqn], [train] (and extends = ...)"
+            f"{path}: unknown section(s) {unknown}; expected [env], [dqn], [train] "
+            "(and extends = ..., purpose = ...)"
         )
+    if not isinstance(data.get("purpose", ""), str):
+        raise ValueError(f"{path}: purpose must be a one-line string, got {data['purpose']!r}")
     checks = {"env": set(OPTION_NAMES), "dqn": {f.name for f in fields(DQNConfig)}, "train": set(TRAIN_KEYS)}
     for section, allowed in checks.items():
         if not isinstance(data.get(section, {}), dict):
@@ -158,6 +168,7 @@ def load_preset(name_or_path: str | Path) -> Preset:
             "(its members are validated models)"
         )
     env = data["env"]
+    purpose = read_toml(path).get("purpose", "")
     return Preset(
         path.stem,
         path,
@@ -168,6 +179,7 @@ def load_preset(name_or_path: str | Path) -> Preset:
         keep_validated=keep,
         ensemble=ensemble,
         bases=bases,
+        purpose=purpose,
     )
 
 
@@ -213,13 +225,14 @@ def describe(preset: Preset) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m marl_tsc.presets",
+        prog="marl-tsc presets",
         description="Print presets resolved (what they extend applied), every key with its file.",
     )
     parser.add_argument("preset", nargs="*", help=f"names ({', '.join(available())}) or .toml paths")
     args = parser.parse_args(argv)
     if not args.preset:
-        print("\n".join(available()))
+        for name in available():
+            print(f"{name:<8} {load_preset(name).purpose}")
         return 0
     for i, name in enumerate(args.preset):
         try:

@@ -12,6 +12,8 @@ from marl_tsc.sim import Simulation, StepTotals
 
 ROOT = Path(__file__).resolve().parent.parent
 SINGLE = ROOT / "networks" / "single"
+ABLATION_CITIES = ROOT / "experiments" / "ablation_cities"
+"""The city ablation's presets, the lineage of preset ``city`` among them (they run by path)."""
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -17,7 +17,7 @@ from marl_tsc.benchmark import BASELINES, RESCO_PUBLISHED, SUMMARY_COLUMNS, benc
 from marl_tsc.files import package_data, read_toml, write_csv
 from marl_tsc.presets import TRAIN_KEYS, load_preset
 from marl_tsc.tuning import CITY_GRIDS, configurations, tune, without_upstream
-from tests.conftest import ROOT, SINGLE
+from tests.conftest import ABLATION_CITIES, ROOT, SINGLE
 
 
 @pytest.fixture(scope="module")
@@ -105,7 +105,7 @@ def test_baselines_are_tuned_on_validation_seeds_and_run_with_what_was_selected(
 def test_no_tune_runs_the_defaults(tiny_sumocfg, tmp_path):
     argv = ["--net", str(tiny_sumocfg), "--seeds", "0", "--episodes", "1", "--runs", "1"]
     argv += ["--baselines", "max_pressure", "--no-tune", "--out", str(tmp_path), "--no-progress"]
-    assert main([*argv, "--preset", "resco_city"]) == 0
+    assert main([*argv, "--preset", str(ABLATION_CITIES / "resco_city.toml")]) == 0
     assert not (tmp_path / "tiny" / "tuning").exists()
     options = json.loads((tmp_path / "tiny" / "eval" / "config.json").read_text())["controller_options"]
     assert "max_pressure" not in options, "its defaults"
@@ -117,7 +117,7 @@ def test_no_tune_runs_the_defaults(tiny_sumocfg, tmp_path):
 def test_report_and_curves(benchmark_run):
     report = (benchmark_run / "report.md").read_text()
     assert "## tiny" in report and "paired vs max_pressure" in report
-    assert "protocol `resco`, learner preset `resco`" in report
+    assert "protocol `resco`, learner preset `city` (extends `resco`)" in report  # the default learner
     assert "dqn over 2 training seeds" in report and "paired vs best baseline (" in report
     assert "dqn below the best baseline (" in report
     assert (
@@ -273,7 +273,7 @@ def _preset_differences(preset, base) -> set[str]:
 
 
 def test_each_ablation_of_the_city_preset_changes_what_it_says():
-    base = load_preset("resco_unblock_id")
+    base = load_preset(ABLATION_CITIES / "resco_unblock_id.toml")
     paths = sorted((ROOT / "experiments" / "ablation_cities").glob("resco_unblock_id_*.toml"))
     assert {p.stem for p in paths} == set(ID_ABLATION_CHANGES), "name each new ablation's change here"
     for path in paths:
@@ -286,21 +286,21 @@ def test_each_ablation_of_the_city_preset_changes_what_it_says():
 
 def test_the_city_preset_is_the_ablation_it_was_chosen_from():
     # docs/ablation.md's numbers for resco_unblock_id_buffer are resco_city's: the same settings
-    city = load_preset("resco_city")
+    city = load_preset(ABLATION_CITIES / "resco_city.toml")
     chosen = load_preset(ROOT / "experiments" / "ablation_cities" / "resco_unblock_id_buffer.toml")
     assert _preset_differences(city, chosen) == set()
-    assert _preset_differences(city, load_preset("resco_unblock_id")) == {"dqn.buffer_size"}
+    assert _preset_differences(city, load_preset(ABLATION_CITIES / "resco_unblock_id.toml")) == {"dqn.buffer_size"}
 
 
 def test_the_release_keep_preset_only_keeps_the_validated_models():
-    base = load_preset("resco_city_release")
+    base = load_preset(ABLATION_CITIES / "resco_city_release.toml")
     keep = load_preset(ROOT / "experiments" / "ablation_cities" / "resco_city_release_keep.toml")
     assert _preset_differences(keep, base) == {"keep_validated"}
     assert keep.keep_validated and base.env["release_rings"] is True
 
 
 def test_the_release_ensemble_preset_only_adds_the_ensemble():
-    base = load_preset("resco_city_release")
+    base = load_preset(ABLATION_CITIES / "resco_city_release.toml")
     ens = load_preset(ROOT / "experiments" / "ablation_cities" / "resco_city_release_ens.toml")
     assert _preset_differences(ens, base) == {"ensemble"}
     assert ens.ensemble == 4 and base.ensemble == 0
@@ -316,7 +316,7 @@ def test_the_release_ensemble_preset_only_adds_the_ensemble():
     ],
 )
 def test_the_release_learner_ablations_change_one_setting(name, change, value):
-    base = load_preset("resco_city_release")
+    base = load_preset(ABLATION_CITIES / "resco_city_release.toml")
     variant = load_preset(ROOT / "experiments" / "ablation_cities" / f"resco_city_release_{name}.toml")
     assert _preset_differences(variant, base) == {f"dqn.{change}"}
     assert getattr(variant.dqn, change) == value != getattr(base.dqn, change)
@@ -351,24 +351,24 @@ def test_the_backlog_reward_preset_changes_only_the_reward_of_the_shorter_discou
 
 def test_the_shipped_backlog_preset_is_the_measured_ablation():
     """The shipped preset resolves to the settings the ablation file was measured with."""
-    shipped = load_preset("resco_city_release_backlog")
+    shipped = load_preset(ABLATION_CITIES / "resco_city_release_backlog.toml")
     measured = load_preset(
         ROOT / "experiments" / "ablation_cities" / "resco_city_release_gamma95_backlog_reward.toml"
     )
     assert _preset_differences(shipped, measured) == set()
-    assert _preset_differences(shipped, load_preset("resco_city_release")) == {"env.reward", "dqn.gamma"}
+    assert _preset_differences(shipped, load_preset(ABLATION_CITIES / "resco_city_release.toml")) == {"env.reward", "dqn.gamma"}
 
 
 def test_the_backlog_recipe_with_rings_standing_differs_from_the_shipped_one_by_the_release():
-    rings_stand = load_preset("resco_city_backlog")
+    rings_stand = load_preset(ABLATION_CITIES / "resco_city_backlog.toml")
     measured = load_preset(
         ROOT / "experiments" / "ablation_cities" / "resco_city_gamma95_backlog_reward.toml"
     )
     assert _preset_differences(rings_stand, measured) == set()
-    assert _preset_differences(rings_stand, load_preset("resco_city_release_backlog")) == {
+    assert _preset_differences(rings_stand, load_preset(ABLATION_CITIES / "resco_city_release_backlog.toml")) == {
         "env.release_rings"
     }
-    assert _preset_differences(rings_stand, load_preset("resco_city")) == {"env.reward", "dqn.gamma"}
+    assert _preset_differences(rings_stand, load_preset(ABLATION_CITIES / "resco_city.toml")) == {"env.reward", "dqn.gamma"}
     assert not rings_stand.env.get("release_rings", False)
 
 

@@ -11,6 +11,7 @@ from marl_tsc.env import EnvOptions
 from marl_tsc.evaluation import METRICS, episode_task, plan
 from marl_tsc.presets import load_preset
 from marl_tsc.sim import SimConfig, Simulation
+from tests.conftest import ABLATION_CITIES
 
 COLOGNE3 = Path(__file__).resolve().parents[2] / "shared" / "scenarios" / "cologne3" / "cologne3.sumocfg"
 
@@ -27,7 +28,7 @@ def test_no_deadlock_on_the_paper_intersection(make_env):
 def _lqf_on_cologne3(seed: int, preset: str = "resco_unblock_id") -> dict:
     """One evaluation episode of cologne3 under tuned longest-queue-first, in the env of a
     city preset, as the evaluation runs it (in a fresh simulator): its row of metrics."""
-    options = load_preset(preset).env
+    options = load_preset(ABLATION_CITIES / f"{preset}.toml").env
     (task,) = plan(str(COLOGNE3), None, ["lqf"], 1, seed, options, {"lqf": {"upstream": True}})
     return episode_task(task)
 

@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from marl_tsc.learner import load_checkpoint
-from tests.conftest import ROOT
+from tests.conftest import ABLATION_CITIES, ROOT
 
 
 def _run(*args: str) -> str:
@@ -235,7 +235,7 @@ def test_junction_deadlock_census_names_the_ring_and_the_order_of_watched_vehicl
     """Tuned lqf on evaluation seed 100005: the ring of docs/cities.md ("Junction deadlocks"),
     with 82062_389_0 back on -241660955#16 before 172377_426_0."""
     stdout = _run(
-        "experiments/junction_deadlock.py", "--net", str(COLOGNE3), "--preset", "resco_unblock_id",
+        "experiments/junction_deadlock.py", "--net", str(COLOGNE3), "--preset", str(ABLATION_CITIES / "resco_unblock_id.toml"),
         "--controller", "lqf", "--options", '{"upstream": true}', "--seed", "100005", "--census",
         "--every", "60", "--watch", "82062_389_0=-241660955#16", "--watch", "172377_426_0=-241660955#16",
     )  # fmt: skip
@@ -248,7 +248,7 @@ def test_junction_deadlock_lists_the_ring_the_env_broke():
     """Under ``resco_city_release`` the same ring is broken by one move (tests/test_deadlock.py):
     147505_416_0 onto lane 0 of -241660955#12, which leads on to -241660955#10 of its route."""
     stdout = _run(
-        "experiments/junction_deadlock.py", "--net", str(COLOGNE3), "--preset", "resco_city_release",
+        "experiments/junction_deadlock.py", "--net", str(COLOGNE3), "--preset", str(ABLATION_CITIES / "resco_city_release.toml"),
         "--controller", "lqf", "--options", '{"upstream": true}', "--seed", "100005", "--census",
     )  # fmt: skip
     assert "1 rings broken, 1 onto a lane leading on along the route" in stdout

@@ -9,23 +9,24 @@ import pytest
 from marl_tsc.env import OPTION_DEFAULTS
 from marl_tsc.presets import PRESETS_DIR, TRAIN_KEYS, available, describe, load_preset
 from marl_tsc.presets import main as presets_main
+from tests.conftest import ABLATION_CITIES
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_a_preset_extending_another_changes_only_what_it_names(tmp_path):
     (tmp_path / "mine.toml").write_text(
-        'extends = "resco_unblock_id"\n[env]\nreward = "neg_wait"\n'
+        f'extends = "{ABLATION_CITIES / "resco_unblock_id.toml"}"\n[env]\nreward = "neg_wait"\n'
         "[dqn]\nhidden = [32]\nreward_scale = 0.005\n[train]\nepisodes = 7\n"
     )
-    mine, base = load_preset(tmp_path / "mine.toml"), load_preset("resco_unblock_id")
+    mine, base = load_preset(tmp_path / "mine.toml"), load_preset(ABLATION_CITIES / "resco_unblock_id.toml")
     assert mine.env == {**base.env, "reward": "neg_wait"}
     assert mine.dqn.hidden == (32,)  # a list replaces the whole list
     assert (mine.dqn.reward_scale, mine.dqn.buffer_size) == (0.005, base.dqn.buffer_size)
     assert (mine.episodes, mine.validate_every, mine.validation_metric) == (7, 20, "delay")
     assert mine.name == "mine" and mine.path == tmp_path / "mine.toml"
-    chain = ("resco_unblock_id", "resco_unblock", "resco")
-    assert mine.bases == tuple(PRESETS_DIR / f"{name}.toml" for name in chain)
+    chain = (ABLATION_CITIES / "resco_unblock_id.toml", ABLATION_CITIES / "resco_unblock.toml")
+    assert mine.bases == (*chain, PRESETS_DIR / "resco.toml")
     assert load_preset("resco").bases == ()
 
 
@@ -63,7 +64,7 @@ def test_bad_bases_are_named(tmp_path):
 
 def test_every_shipped_preset_and_ablation_file_loads():
     ablations = sorted((ROOT / "experiments" / "ablation_cities").glob("*.toml"))
-    assert len(available()) >= 6 and ablations
+    assert available() == ["city", "paper", "resco", "robust"] and ablations
     for preset in [*available(), *ablations]:
         loaded = load_preset(preset)
         assert loaded.episodes >= 1 and loaded.env, preset
@@ -86,14 +87,36 @@ def test_a_resolved_preset_is_a_standalone_file_of_the_same_settings(name, tmp_p
     assert again.bases == () and again.dqn == preset.dqn
     assert _options(again) == _options(preset)
     assert [getattr(again, k) for k in TRAIN_KEYS] == [getattr(preset, k) for k in TRAIN_KEYS]
-    if name == "resco_city":
-        assert "buffer_size = 100000  # resco_city.toml" in text
-        assert "junction_id = true  # resco_unblock_id.toml" in text and "dueling = false  # default" in text
+    if name == "city":
+        assert "buffer_size = 100000  # city.toml" in text
+        assert "delta = 10  # resco.toml" in text and "dueling = false  # default" in text
 
 
 def test_the_presets_command(capsys):
-    assert presets_main(["resco_unblock"]) == 0
+    assert presets_main(["city"]) == 0
+    assert 'sumo_args = ["--ignore-junction-blocker", "60"]  # city.toml' in capsys.readouterr().out
+    assert presets_main([str(ABLATION_CITIES / "resco_unblock.toml")]) == 0  # a variant, by path
     assert 'sumo_args = ["--ignore-junction-blocker", "60"]  # resco_unblock.toml' in capsys.readouterr().out
-    assert presets_main([]) == 0 and "resco_city" in capsys.readouterr().out.split()
+    assert presets_main([]) == 0
+    listing = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in listing] == ["city", "paper", "resco", "robust"]
+    assert all(len(line.split()) > 3 for line in listing), "each shipped preset prints its purpose"
     assert presets_main(["fast"]) == 2
     assert "error: unknown preset 'fast'" in capsys.readouterr().err
+
+
+def test_city_is_the_learner_it_was_measured_as():
+    """Preset ``city`` resolves to the same settings as the ablation's
+    ``resco_city_release_backlog.toml``, the name under which its results were measured."""
+    city = load_preset("city")
+    measured = load_preset(ABLATION_CITIES / "resco_city_release_backlog.toml")
+    assert _options(city) == _options(measured) and city.dqn == measured.dqn
+    assert [getattr(city, k) for k in TRAIN_KEYS] == [getattr(measured, k) for k in TRAIN_KEYS]
+    assert city.bases == (PRESETS_DIR / "resco.toml",)
+
+
+def test_a_purpose_must_be_a_string(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('purpose = 3\nextends = "resco"\n')
+    with pytest.raises(ValueError, match=r"bad.toml: purpose must be a one-line string"):
+        load_preset(bad)

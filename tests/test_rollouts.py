@@ -18,6 +18,7 @@ from marl_tsc.pipeline import training_config
 from marl_tsc.presets import load_preset
 from marl_tsc.rollouts import ProcessEnv
 from marl_tsc.training import TrainConfig, train
+from tests.conftest import ABLATION_CITIES
 
 
 def _train(**extra) -> tuple[list[dict], dict]:
@@ -86,7 +87,7 @@ def test_a_city_training_repeats_itself(tmp_path):
     (marl_tsc.rollouts): trainings whose episodes ran one after another in one process parted
     from their second episode. With fresh episodes two trainings with one seed, here in one
     process, give one log."""
-    preset = dataclasses.replace(load_preset("resco_unblock_id"), validate_every=0)
+    preset = dataclasses.replace(load_preset(ABLATION_CITIES / "resco_unblock_id.toml"), validate_every=0)
     net = str(SCENARIOS / "cologne1" / "cologne1.sumocfg")
     logs = []
     for run in range(2):

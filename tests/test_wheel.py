@@ -57,7 +57,7 @@ def test_the_wheel_runs_the_paper_intersection_from_another_folder(tmp_path):
             "-c",
             "import marl_tsc.presets as p, marl_tsc.scenario as s; "
             "print(p.PRESETS_DIR); print(s.networks_dir()); "
-            "print(p.load_preset('resco_city').bases[-1])",  # a chain of presets, inside the wheel
+            "print(p.load_preset('city').bases[-1])",  # a chain of presets, inside the wheel
         ],
         cwd=work,
         check=True,
