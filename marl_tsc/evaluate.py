@@ -49,7 +49,7 @@ def _forced(options: dict[str, dict]) -> dict[str, dict]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m marl_tsc.evaluate",
+        prog="marl-tsc evaluate",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

@@ -185,7 +185,7 @@ def replicate(
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m marl_tsc.replicate",
+        prog="marl-tsc replicate",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

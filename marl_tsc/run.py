@@ -128,7 +128,7 @@ def run(
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m marl_tsc.run",
+        prog="marl-tsc run",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

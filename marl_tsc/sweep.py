@@ -260,7 +260,7 @@ def _over_seeds(rows: list[dict]) -> list[str]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m marl_tsc.sweep",
+        prog="marl-tsc sweep",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

@@ -74,7 +74,7 @@ def watch(
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m marl_tsc.watch",
+        prog="marl-tsc watch",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
