@@ -34,6 +34,10 @@ TIMINGS = ("paper", "fixed_step")
 """Values of the env option ``timing`` (:class:`EnvOptions`)."""
 
 
+ACTION_SPACES = ("own", "padded")
+"""How ``TrafficSignalEnv`` declares actions: each agent's own phases, or the padded shared view."""
+
+
 @dataclass(frozen=True)
 class EnvOptions:
     """Options of :class:`TrafficSignalEnv`; defaults are the paper's (Table I, section IV-B).
@@ -190,9 +194,22 @@ class TrafficSignalEnv(ParallelEnv):
     in ``env.uncontrolled``.
 
     ## Action Space
-    ``Discrete(max_actions)`` for every agent, where ``max_actions`` is the largest junction's
-    number of phases (option ``phases``). On junctions with the paper's layout (four arms of
-    three lanes, Fig. 1) the action set is the paper's 8 phases (Fig. 2), in this order:
+    Per agent (argument ``action_spaces``):
+
+    - ``"own"`` (the default, PettingZoo's contract): ``Discrete(n)`` where ``n`` is the number
+      of the agent's own phases, so every action inside ``action_space(agent)`` is valid;
+      ``infos[agent]["action_mask"]`` (int8, shape (n,)) is all ones.
+    - ``"padded"`` (the shared view, for one policy over every junction: the shared DQN,
+      SuperSuit, TorchRL, BenchMARL, RLlib with a shared policy): ``Discrete(max_actions)`` for
+      every agent, where ``max_actions`` is the largest junction's number of phases;
+      ``infos[agent]["action_mask"]`` (int8, shape (max_actions,)) is 1 for the agent's own
+      phases and 0 for the padding. An action the mask forbids raises ValueError
+      (:class:`marl_tsc.wrappers.FoldInvalidActions` folds it onto a valid one instead).
+
+    On a network whose junctions all have the same number of phases the two are the same.
+    Action k is phase k in both: :func:`stack_masks` pads "own" masks to the shared width.
+    On junctions with the paper's layout (four arms of three lanes, Fig. 1) the action set is
+    the paper's 8 phases (Fig. 2), in this order:
 
     | action | phase        | green movements (right turns move with their through)  |
     |--------|--------------|--------------------------------------------------------|
@@ -207,11 +224,9 @@ class TrafficSignalEnv(ParallelEnv):
 
     On any other junction (T-junctions, city junctions) action k is the k-th distinct green
     phase of the junction's own SUMO program (:func:`marl_tsc.signal.program_phases`; yellow and
-    all-red phases are dropped, permissive ``g`` greens kept), so junctions may have fewer actions
-    than ``max_actions``. ``infos[agent]["action_mask"]`` (int8, shape (max_actions,)) is 1 for
-    the agent's valid actions and 0 for the padding; an action the mask forbids, or one out of
-    range, raises ValueError. The shared DQN uses the mask in its argmax, its exploration and
-    its bootstrap targets.
+    all-red phases are dropped, permissive ``g`` greens kept). An action out of range raises
+    ValueError naming the agent. The shared DQN uses the padded mask in its argmax, its
+    exploration and its bootstrap targets.
 
     ## Observation Space
     Set by ``observation`` (:mod:`marl_tsc.observations`). Default ``"queue"``:
@@ -258,6 +273,9 @@ class TrafficSignalEnv(ParallelEnv):
       ``reset()`` without a seed uses ``seed + number of earlier resets``.
     - ``route_files``: route files for a network given as a path.
     - ``render_mode``: None (default), ``"human"`` or ``"rgb_array"`` (see Rendering).
+    - ``action_spaces``: ``"own"`` (default) or ``"padded"`` (see Action Space). Not an env
+      option: it changes how actions are declared, never what a phase does, so a model trained
+      on either view runs on both.
     - options of :class:`EnvOptions`: ``delta``, ``yellow``, ``horizon``, ``phases``,
       ``observation``, ``reward``, ``time_to_teleport``, ``sumo_args``, ``sumo_program``,
       ``additional_files``, ``timing``, ``upstream``, ``junction_id``, ``release_rings``,
@@ -280,8 +298,11 @@ class TrafficSignalEnv(ParallelEnv):
         seed: int = 0,
         route_files: list[str | os.PathLike] | None = None,
         render_mode: str | None = None,
+        action_spaces: str = "own",
         **options: Any,
     ) -> None:
+        if action_spaces not in ACTION_SPACES:
+            raise ValueError(f"action_spaces must be one of {list(ACTION_SPACES)}, got {action_spaces!r}")
         unknown = sorted(set(options) - set(OPTION_NAMES))
         if unknown:
             raise TypeError(f"unknown env option(s) {unknown}; expected some of {list(OPTION_NAMES)}")
@@ -346,9 +367,14 @@ class TrafficSignalEnv(ParallelEnv):
         self._backlog: np.ndarray | None = None
         observation_space = self._observe.space()
         self.observation_spaces = {a: observation_space for a in self.possible_agents}
-        self.action_spaces = {a: spaces.Discrete(self.layout.max_actions) for a in self.possible_agents}
+        self.action_spaces_view = action_spaces
+        widths = {
+            a: int(n) if action_spaces == "own" else self.layout.max_actions
+            for a, n in zip(self.possible_agents, self.layout.n_actions, strict=True)
+        }
+        self.action_spaces = {a: spaces.Discrete(widths[a]) for a in self.possible_agents}
         self._masks = {
-            a: (np.arange(self.layout.max_actions) < n).astype(np.int8)
+            a: (np.arange(widths[a]) < n).astype(np.int8)
             for a, n in zip(self.possible_agents, self.layout.n_actions, strict=True)
         }
         self._queue_edges, self._queue_lanes = _queue_groups(self.network, self.layout)
@@ -702,11 +728,22 @@ def _queue_groups(network: Any, layout: AgentLayout) -> tuple[tuple[str, ...], t
     return tuple(edges), tuple(singles)
 
 
+def stack_masks(infos: dict[str, dict], agents: list[str], width: int) -> np.ndarray:
+    """The agents' action masks as one (len(agents), width) int8 array, each zero-padded to
+    ``width`` (the shared view's ``max_actions``): the same array under either ``action_spaces``."""
+    masks = np.zeros((len(agents), width), dtype=np.int8)
+    for i, agent in enumerate(agents):
+        mask = infos[agent]["action_mask"]
+        masks[i, : len(mask)] = mask
+    return masks
+
+
 def parallel_env(
     net: str | os.PathLike = "single", demand: str | None = None, seed: int = 0, **options: Any
 ) -> TrafficSignalEnv:
     """Create the environment: ``marl_tsc.parallel_env(net="single", demand="P1", seed=0)``.
 
-    See :class:`TrafficSignalEnv` for the arguments and options.
+    See :class:`TrafficSignalEnv` for the arguments and options (``action_spaces="padded"``: one
+    action space shared by every agent, with masks).
     """
     return TrafficSignalEnv(net=net, demand=demand, seed=seed, **options)

@@ -2,7 +2,8 @@
 
 TorchRL's ``PettingZooWrapper`` around :class:`marl_tsc.wrappers.TensorInfos` (TorchRL stores
 infos as tensors of a spec fixed at reset), with every junction in one agent group
-``"junctions"`` (the env pads observations and actions, so all junctions share one spec), the
+``"junctions"`` (the env's padded view, ``action_spaces="padded"``: observations and actions
+padded, so all junctions share one spec), the
 action masks on (``use_mask=True``: each step's ``("junctions", "action_mask")``, bool,
 (n_junctions, max_actions), and the action spec's mask follow the env's), and categorical
 actions. Shapes per step: ``("junctions", "observation")`` float32 (n_junctions, obs_size),
@@ -30,9 +31,9 @@ def torchrl_env(device: str = "cpu", **kwargs: Any) -> PettingZooWrapper:
     Args:
         device: torch device of the tensordicts.
         **kwargs: the arguments of :func:`marl_tsc.parallel_env` (``net``, ``demand``, ``seed``,
-            env options such as ``horizon`` in seconds).
+            env options such as ``horizon`` in seconds); ``action_spaces`` is ``"padded"``.
     """
-    env = TensorInfos(parallel_env(**kwargs))
+    env = TensorInfos(parallel_env(**{**kwargs, "action_spaces": "padded"}))
     wrapped = PettingZooWrapper(
         env,
         use_mask=True,

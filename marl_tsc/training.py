@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from marl_tsc.dqn import DQNConfig, epsilon, learn_step, learning_rate
-from marl_tsc.env import OPTION_DEFAULTS, OPTION_NAMES, TrafficSignalEnv
+from marl_tsc.env import OPTION_DEFAULTS, OPTION_NAMES, TrafficSignalEnv, stack_masks
 from marl_tsc.files import file_digest
 from marl_tsc.learner import (
     MODEL_OPTIONS,
@@ -152,7 +152,7 @@ def train(
     probe = TrafficSignalEnv(**env_kwargs)  # spaces only: no simulation starts here
     agents = probe.possible_agents
     obs_dim = int(probe.observation_space(agents[0]).shape[0])
-    n_actions = int(probe.action_space(agents[0]).n)
+    n_actions = probe.layout.max_actions  # the shared view: every junction's phases, padded
     learner = Learner(obs_dim, n_actions, len(agents), config.dqn, config.seed)
     identity = run_identity(config, probe)
     state = load_resumable(config.checkpoint) if config.checkpoint is not None else None
@@ -296,10 +296,10 @@ def check_identity(trained: dict[str, Any] | None, now: dict[str, Any], config: 
         )
 
 
-def _batch(agents: list[str], observations: dict, infos: dict) -> tuple[np.ndarray, np.ndarray]:
+def _batch(agents: list[str], observations: dict, infos: dict, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Observations (n_agents, obs_dim) and action masks (n_agents, width), the shared view's."""
     obs = np.stack([observations[a] for a in agents]).astype(np.float32)
-    mask = np.stack([infos[a]["action_mask"] for a in agents])
-    return obs, mask
+    return obs, stack_masks(infos, agents, width)
 
 
 @dataclass
@@ -347,7 +347,7 @@ def run_training(
             return
         envs[k].reset_async(training_seed(config.seed, next_index))
         observations, infos = envs[k].wait()
-        obs, mask = _batch(agents, observations, infos)
+        obs, mask = _batch(agents, observations, infos, learner.n_actions)
         now = next(iter(infos.values()))["time"]  # the scenario's begin (0, or e.g. 25200 s)
         counts = np.zeros(learner.n_actions, dtype=np.int64)
         running[k] = _Episode(next_index, obs, mask, now, time.perf_counter(), counts=counts)
@@ -381,7 +381,7 @@ def run_training(
         for i, k in enumerate(active):
             episode = running[k]
             observations, rewards, terminations, truncations, infos = envs[k].wait()
-            next_obs, next_mask = _batch(agents, observations, infos)
+            next_obs, next_mask = _batch(agents, observations, infos, learner.n_actions)
             reward = np.array([rewards[a] for a in agents], dtype=np.float32)
             terminated = np.array([terminations[a] for a in agents], dtype=np.float32)
             done = all(truncations[a] or terminations[a] for a in agents)

@@ -1,8 +1,10 @@
 """Wrappers of the PettingZoo env for learners that cannot take action masks.
 
-:class:`FoldInvalidActions` lets a learner that ignores masks (Stable-Baselines3's PPO through
-SuperSuit, RLlib's default modules) drive a heterogeneous network, whose smaller junctions have
-fewer valid actions than the padded action space: an action the agent's mask forbids is folded
+Learners that share one policy over every junction need one action space for all: the env's
+padded view, ``parallel_env(..., action_spaces="padded")``. :class:`FoldInvalidActions` lets a
+learner that ignores masks (Stable-Baselines3's PPO through SuperSuit, RLlib's default modules)
+drive that view on a heterogeneous network, whose smaller junctions have fewer valid actions
+than the padded action space: an action the agent's mask forbids is folded
 onto a valid one, ``valid[action % len(valid)]``, so no invalid action reaches the env. The
 policy is not made mask-aware (its logits for padded actions alias real phases); a learner that
 takes masks (the shared DQN here, sb3-contrib's MaskablePPO) needs no wrapper.

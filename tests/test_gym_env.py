@@ -56,8 +56,9 @@ def test_stable_baselines3_trains_on_the_paper_intersection(algorithm):
 @pytest.mark.parametrize("net", ["grid3x3", "mixed"])
 def test_parameter_shared_ppo_through_supersuit_with_invalid_actions_folded(net):
     """SB3's PPO, one policy for every junction, through SuperSuit's vector env. On the
-    heterogeneous `mixed` network the T-junctions have 3 of 8 actions: the wrapper folds the
-    others onto valid ones, and the env (which raises on an invalid action) sees none."""
+    heterogeneous `mixed` network, in the env's padded view (one action space for all), the
+    T-junctions have 3 of 8 actions: the wrapper folds the others onto valid ones, and the env
+    (which raises on an invalid action) sees none."""
     sb3 = pytest.importorskip("stable_baselines3", reason="the sb3 extra is not installed")
     ss = pytest.importorskip("supersuit", reason="the sb3 extra is not installed")
     from stable_baselines3.common.vec_env import VecMonitor
@@ -65,7 +66,7 @@ def test_parameter_shared_ppo_through_supersuit_with_invalid_actions_folded(net)
     from marl_tsc.wrappers import FoldInvalidActions
 
     FoldInvalidActions.folded_in_process = 0
-    env = FoldInvalidActions(marl_tsc.parallel_env(net=net, horizon=120))
+    env = FoldInvalidActions(marl_tsc.parallel_env(net=net, horizon=120, action_spaces="padded"))
     vec = ss.concat_vec_envs_v1(
         ss.pettingzoo_env_to_vec_env_v1(env), 1, num_cpus=0, base_class="stable_baselines3"
     )

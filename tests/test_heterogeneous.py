@@ -12,17 +12,19 @@ import numpy as np
 import pytest
 import torch
 
+import marl_tsc
 from generators import named
 from marl_tsc import evaluation as ev
+from marl_tsc.controllers import DQNController
 from marl_tsc.dqn import DQNConfig, select_actions
-from marl_tsc.env import TrafficSignalEnv
+from marl_tsc.env import TrafficSignalEnv, stack_masks
 from marl_tsc.scenario import resolve
 from marl_tsc.signal import program_phases, transition_state
 from marl_tsc.sim import SimConfig, Simulation
 from marl_tsc.topology import NetworkFileError, read_network
 from marl_tsc.training import TrainConfig, train
+from tests.conftest import NO_SCENARIOS, SCENARIOS
 
-SCENARIOS = Path(__file__).resolve().parent.parent.parent / "shared" / "scenarios"
 CITIES = {"cologne1": 1, "cologne3": 3, "ingolstadt7": 7}
 
 
@@ -32,7 +34,7 @@ def mixed() -> tuple[Path, Path]:
 
 
 def test_mixed_network_has_padded_observations_and_masked_actions(make_env):
-    env = make_env(net="mixed", demand="P1", horizon=120)
+    env = make_env(net="mixed", demand="P1", horizon=120, action_spaces="padded")
     assert env.possible_agents == ["J0_0", "J0_1", "J0_2"]
     # J0_0: paper layout (8 phases); J0_1: T-junction, J0_2: two-lane arm -> their programs' greens
     assert env.layout.n_actions.tolist() == [8, 3, 4]
@@ -53,13 +55,63 @@ def test_mixed_network_has_padded_observations_and_masked_actions(make_env):
         observations, _, _, _, infos = env.step(actions)
 
 
-def test_a_masked_action_is_refused_naming_the_agent(make_env):
-    env = make_env(net="mixed", demand="P1", horizon=60)
+@pytest.mark.parametrize("view", ["own", "padded"])
+def test_a_masked_action_is_refused_naming_the_agent(make_env, view):
+    env = make_env(net="mixed", demand="P1", horizon=60, action_spaces=view)
     env.reset(seed=0)
     with pytest.raises(
         ValueError, match=r"action 5 for agent 'J0_1' is outside its action space \[0, 1, 2\]"
     ):
         env.step({"J0_0": 0, "J0_1": 5, "J0_2": 0})
+
+
+def test_own_action_spaces_are_each_junctions_phases(make_env):
+    """The default view: every agent's ``Discrete(n)`` is its own phases, its mask all ones of
+    length n, and any action sampled from the space is accepted (PettingZoo's contract)."""
+    env = make_env(net="mixed", demand="P1", horizon=120)
+    assert [env.action_space(a).n for a in env.possible_agents] == [8, 3, 4]
+    _, infos = env.reset(seed=3)
+    assert infos["J0_1"]["action_mask"].tolist() == [1, 1, 1]
+    padded = stack_masks(infos, env.agents, env.layout.max_actions)
+    assert padded.tolist()[1:] == [[1, 1, 1, 0, 0, 0, 0, 0], [1, 1, 1, 1, 0, 0, 0, 0]]
+    for agent in env.agents:
+        env.action_space(agent).seed(0)
+    while env.agents:
+        env.step({a: env.action_space(a).sample() for a in env.agents})
+    assert env.observation_space("J0_1").shape == (12,)  # observations stay padded in both views
+    with pytest.raises(ValueError, match=r"action_spaces must be one of \['own', 'padded'\], got 'mine'"):
+        make_env(net="mixed", action_spaces="mine")
+
+
+def test_pettingzoo_parallel_seed_test_passes_on_the_mixed_network():
+    from pettingzoo.test import parallel_seed_test
+
+    parallel_seed_test(lambda: marl_tsc.parallel_env(net="mixed", horizon=60))
+
+
+def test_a_trained_model_acts_alike_in_either_view(tmp_path):
+    """A shared DQN trained in the padded view runs in the default view: the controller pads
+    each "own" mask to its width, so its greedy actions equal those for the padded masks."""
+    config = TrainConfig(
+        net="mixed", demand="P1", episodes=1, env_options={"horizon": 120},
+        dqn=DQNConfig(batch_size=8), checkpoint=tmp_path / "model.pt",
+    )  # fmt: skip
+    train(config)
+    controller = DQNController(tmp_path / "model.pt")
+    env = marl_tsc.parallel_env(net="mixed", demand="P1", horizon=120)
+    controller.check(env)
+    observations, infos = env.reset(seed=4)
+    controller.reset(env, 4)
+    steps = 0
+    while env.agents:
+        masks = stack_masks(infos, env.agents, env.layout.max_actions)
+        padded = {a: {**infos[a], "action_mask": masks[i]} for i, a in enumerate(env.agents)}
+        actions = controller.act(observations, infos)
+        assert actions == controller.act(observations, padded)
+        assert all(env.action_space(a).contains(actions[a]) for a in env.agents)
+        observations, _, _, _, infos = env.step(actions)
+        steps += 1
+    assert steps > 5
 
 
 def test_program_phases_are_the_programs_greens_and_yellow_only_on_links_losing_green(mixed, make_env):
@@ -265,7 +317,7 @@ def test_a_sumocfg_refuses_a_pattern_demand(mixed, tmp_path):
         TrafficSignalEnv(net=str(cfg), demand="P2")
 
 
-@pytest.mark.skipif(not SCENARIOS.is_dir(), reason="../shared/scenarios is absent")
+@pytest.mark.skipif(not SCENARIOS.is_dir(), reason=NO_SCENARIOS)
 @pytest.mark.parametrize("city", sorted(CITIES))
 def test_city_scenarios_run_with_their_own_phases(city):
     cfg = SCENARIOS / city / f"{city}.sumocfg"

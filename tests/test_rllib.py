@@ -69,7 +69,7 @@ def test_rllib_ppo_with_action_masks_on_the_heterogeneous_network(ray_instance):
         # RLlib's env checker samples unmasked actions, which the env rightly refuses
         .environment(
             "marl_tsc_masked",
-            env_config={"net": "mixed", "demand": "P1", "horizon": 200},
+            env_config={"net": "mixed", "demand": "P1", "horizon": 200, "action_spaces": "padded"},
             disable_env_checking=True,
         )
         .multi_agent(policies={"shared"}, policy_mapping_fn=lambda agent_id, *args, **kwargs: "shared")

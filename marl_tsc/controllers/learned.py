@@ -16,6 +16,7 @@ import torch
 
 from marl_tsc.controllers.base import Controller, ControllerError
 from marl_tsc.dqn import q_rows, select_actions
+from marl_tsc.env import stack_masks
 from marl_tsc.files import file_digest
 from marl_tsc.learner import load_checkpoint, model_identity, q_network, trained_env_options, trained_run
 from marl_tsc.scenario import Scenario
@@ -112,7 +113,7 @@ class DQNController(Controller):
             )
         agent = env.possible_agents[0]
         obs_dim = env.observation_space(agent).shape[0]
-        n_actions = env.action_space(agent).n
+        n_actions = env.layout.max_actions  # the shared view's width, under either action_spaces
         if (obs_dim, n_actions) != (self.obs_dim, self.n_actions):
             raise ControllerError(
                 f"checkpoint {self.checkpoint} expects observations of {self.obs_dim} values and "
@@ -138,7 +139,7 @@ class DQNController(Controller):
                     f"{self.n_agents} agents' observations; got {len(agents)}"
                 )
         obs = np.stack([observations[a] for a in agents]).astype(np.float32)
-        mask = np.stack([infos[a]["action_mask"] for a in agents])
+        mask = stack_masks(infos, agents, self.n_actions)
         if self.max_green is not None:
             mask = self._end_long_greens(agents, infos, mask)
         actions = select_actions(self.q, obs, mask, self.epsilon, self.rng, self.obs_scale)
