@@ -12,6 +12,10 @@ Named scenarios live in the repository's ``networks/`` folder (in an installed w
 Any other network is given as a path: a SUMO configuration ``.sumocfg`` (its net, route and
 additional files and its ``begin`` / ``end`` window are used; ``route_files`` replace its routes),
 or a ``.net.xml`` with ``route_files``.
+
+A scenarios folder (``$MARL_TSC_SCENARIOS``, e.g. RESCO's maps: docs/scenarios.md) holds one
+folder per scenario, ``NAME/NAME.sumocfg``; with it set, ``net="cologne3"`` is the ``.sumocfg``
+of its folder ``cologne3``. A generated or shipped name always wins over a folder's.
 """
 
 from __future__ import annotations
@@ -31,9 +35,30 @@ DEFAULT_PATTERN = "P1"
 NAMED_DEMANDS = {"single": PATTERNS}  # shipped in networks/
 
 
+SCENARIOS_VARIABLE = "MARL_TSC_SCENARIOS"
+"""The environment variable naming a folder of scenarios, one ``NAME/NAME.sumocfg`` each."""
+
+
 def networks_dir() -> Path:
     """The folder of shipped scenarios."""
     return Path(os.environ.get("MARL_TSC_NETWORKS", package_data("networks")))
+
+
+def scenarios_dir() -> Path | None:
+    """The folder that ``$MARL_TSC_SCENARIOS`` names, or None where it is unset or empty."""
+    folder = os.environ.get(SCENARIOS_VARIABLE, "")
+    return Path(folder) if folder else None
+
+
+def in_scenarios(net: str | os.PathLike) -> Path | None:
+    """The ``.sumocfg`` that a bare name stands for in the scenarios folder
+    (``$MARL_TSC_SCENARIOS/NAME/NAME.sumocfg``), or None: for a path, a generated or shipped name,
+    or where the folder is unset or has no such scenario."""
+    name, folder = str(net), scenarios_dir()
+    if folder is None or not name or Path(name).name != name or "." in name or is_named(name):
+        return None
+    config = folder / name / f"{name}.sumocfg"
+    return config if config.is_file() else None
 
 
 @dataclass(frozen=True)
@@ -107,8 +132,9 @@ def is_named(net: str | os.PathLike) -> bool:
 
 
 def is_config(net: str | os.PathLike) -> bool:
-    """True for a SUMO configuration file (which carries its own demand)."""
-    return str(net).endswith(".sumocfg")
+    """True for a SUMO configuration file (which carries its own demand), given as a path or by
+    its name in the scenarios folder (:func:`in_scenarios`)."""
+    return str(net).endswith(".sumocfg") or in_scenarios(net) is not None
 
 
 @dataclass(frozen=True)
@@ -188,7 +214,7 @@ def resolve(
             net_file, _ = named.cached_scenario(name, PATTERNS[0])
         scenario = Scenario(f"{name}/{demand}", net_file, routes)
     elif is_config(net):
-        path = Path(net)
+        path = in_scenarios(net) or Path(net)
         if not path.is_file():
             raise FileNotFoundError(f"scenario file not found: {path}")
         scenario = read_sumocfg(path)
@@ -204,8 +230,15 @@ def resolve(
     else:
         path = Path(net)
         if path.suffix != ".xml" and not path.exists():
+            folder = scenarios_dir()
+            where = (
+                f"; {folder / str(net) / (str(net) + '.sumocfg')} does not exist"
+                if folder is not None
+                else f"; to name a scenario folder's .sumocfg, set {SCENARIOS_VARIABLE} (docs/scenarios.md)"
+            )
             raise ValueError(
-                f"unknown net {str(net)!r}; expected {named.ACCEPTED}, or a path to a .sumocfg or .net.xml"
+                f"unknown net {str(net)!r}; expected {named.ACCEPTED}, or a path to a .sumocfg or .net.xml, "
+                f"or a scenario of the scenarios folder{where}"
             )
         if not routes:
             raise ValueError(f"net {str(net)!r} is a file: give its demand as route_files=[...]")

@@ -12,6 +12,11 @@ from marl_tsc.sim import Simulation, StepTotals
 
 ROOT = Path(__file__).resolve().parent.parent
 SINGLE = ROOT / "networks" / "single"
+SCENARIOS = ROOT.parent / "shared" / "scenarios"
+"""RESCO's city scenarios beside the checkout (cologne1, cologne3, ingolstadt7); the tests that
+need them skip with ``NO_SCENARIOS`` where the folder is absent (a fresh machine)."""
+NO_SCENARIOS = "needs RESCO's cities in ../shared/scenarios (absent here); docs/scenarios.md"
+COLOGNE3 = SCENARIOS / "cologne3" / "cologne3.sumocfg"
 ABLATION_CITIES = ROOT / "experiments" / "ablation_cities"
 """The city ablation's presets, the lineage of preset ``city`` among them (they run by path)."""
 

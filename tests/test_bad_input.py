@@ -11,6 +11,7 @@ import pytest
 import marl_tsc
 from generators.netconvert import run_netconvert
 from marl_tsc.files import json_object
+from marl_tsc.scenario import is_config, resolve
 from marl_tsc.topology import NetworkFileError
 from tests.conftest import ROOT, SINGLE
 
@@ -165,3 +166,24 @@ def test_a_json_argument_that_is_not_an_object_is_named():
         json_object("--options", "{upstream: true}")
     with pytest.raises(ValueError, match=r"--baseline-options: expected a JSON object, got '\[1\]'"):
         json_object("--baseline-options", "[1]")
+
+
+def test_a_scenarios_folder_names_its_sumocfgs(tmp_path, monkeypatch):
+    """``$MARL_TSC_SCENARIOS/NAME/NAME.sumocfg`` is ``net="NAME"``; a generated name still wins,
+    and a name the folder lacks is refused naming the file looked for."""
+    folder = tmp_path / "scenarios" / "tiny"
+    folder.mkdir(parents=True)
+    single = ROOT / "networks" / "single"
+    (folder / "tiny.sumocfg").write_text(
+        "<configuration><input>"
+        f'<net-file value="{single / "single.net.xml"}"/><route-files value="{single / "P1.rou.xml"}"/>'
+        '</input><time><begin value="0"/><end value="60"/></time></configuration>'
+    )
+    with pytest.raises(ValueError, match=r"unknown net 'tiny'.*set MARL_TSC_SCENARIOS"):
+        resolve("tiny")
+    monkeypatch.setenv("MARL_TSC_SCENARIOS", str(tmp_path / "scenarios"))
+    scenario = resolve("tiny")
+    assert scenario.net_file == single / "single.net.xml" and scenario.end == 60
+    assert is_config("tiny") and not is_config("grid2x2") and resolve("grid2x2").name == "grid2x2/P1"
+    with pytest.raises(ValueError, match=r"unknown net .other.*other/other.sumocfg does not exist"):
+        resolve("other")

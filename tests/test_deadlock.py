@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
 from generators.netconvert import run_netconvert
@@ -11,9 +9,7 @@ from marl_tsc.env import EnvOptions
 from marl_tsc.evaluation import METRICS, episode_task, plan
 from marl_tsc.presets import load_preset
 from marl_tsc.sim import SimConfig, Simulation
-from tests.conftest import ABLATION_CITIES
-
-COLOGNE3 = Path(__file__).resolve().parents[2] / "shared" / "scenarios" / "cologne3" / "cologne3.sumocfg"
+from tests.conftest import ABLATION_CITIES, COLOGNE3, NO_SCENARIOS
 
 
 def test_no_deadlock_on_the_paper_intersection(make_env):
@@ -33,7 +29,7 @@ def _lqf_on_cologne3(seed: int, preset: str = "resco_unblock_id") -> dict:
     return episode_task(task)
 
 
-@pytest.mark.skipif(not COLOGNE3.is_file(), reason="../shared/scenarios is absent")
+@pytest.mark.skipif(not COLOGNE3.is_file(), reason=NO_SCENARIOS)
 def test_cologne3_ring_of_u_turns_counts_as_deadlocked():
     """Evaluation seed 100005 under tuned lqf: four vehicles on the 10.76-m edges 241660955#13 /
     -241660955#13 (two waiting to U-turn one way, one U-turning the other way inside junction
@@ -45,7 +41,7 @@ def test_cologne3_ring_of_u_turns_counts_as_deadlocked():
     assert ringed["released"] == clear["released"] == 0  # without release_rings nothing moves
 
 
-@pytest.mark.skipif(not COLOGNE3.is_file(), reason="../shared/scenarios is absent")
+@pytest.mark.skipif(not COLOGNE3.is_file(), reason=NO_SCENARIOS)
 def test_release_rings_breaks_the_ring_and_leaves_other_runs_alone():
     """Preset ``resco_city_release`` (env option ``release_rings``): the same ring of seed 100005
     is found (4 vehicles) and one vehicle is moved on, so the hour ends near the delay of a run

@@ -6,7 +6,6 @@ from __future__ import annotations
 import dataclasses
 import sys
 import types
-from pathlib import Path
 
 import pytest
 import torch
@@ -18,7 +17,7 @@ from marl_tsc.pipeline import training_config
 from marl_tsc.presets import load_preset
 from marl_tsc.rollouts import ProcessEnv
 from marl_tsc.training import TrainConfig, train
-from tests.conftest import ABLATION_CITIES
+from tests.conftest import ABLATION_CITIES, NO_SCENARIOS, SCENARIOS
 
 
 def _train(**extra) -> tuple[list[dict], dict]:
@@ -78,10 +77,7 @@ def test_the_fork_server_preloads_what_children_need_but_not_the_main_module(mon
     assert "marl_tsc.benchmark" not in preload
 
 
-SCENARIOS = Path(__file__).resolve().parent.parent.parent / "shared" / "scenarios"
-
-
-@pytest.mark.skipif(not SCENARIOS.is_dir(), reason="../shared/scenarios is absent")
+@pytest.mark.skipif(not SCENARIOS.is_dir(), reason=NO_SCENARIOS)
 def test_a_city_training_repeats_itself(tmp_path):
     """On cologne1 libsumo does not repeat a simulation in a process that has simulated
     (marl_tsc.rollouts): trainings whose episodes ran one after another in one process parted
