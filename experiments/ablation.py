@@ -24,16 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from marl_tsc.dqn import DQNConfig  # noqa: E402
-from marl_tsc.executor import LocalPool  # noqa: E402
-from marl_tsc.files import write_csv, write_text  # noqa: E402
-from marl_tsc.metrics import gridlocked  # noqa: E402
-from marl_tsc.presets import load_preset  # noqa: E402
-from marl_tsc.seeds import validation_seed  # noqa: E402
-from marl_tsc.training import TrainConfig, train  # noqa: E402
+from marl_tsc.dqn import DQNConfig
+from marl_tsc.executor import LocalPool
+from marl_tsc.files import write_csv, write_text
+from marl_tsc.metrics import gridlocked
+from marl_tsc.presets import load_preset
+from marl_tsc.seeds import validation_seed
+from marl_tsc.training import TrainConfig, train
 
 DQN_KEYS = {f.name for f in fields(DQNConfig)}
 

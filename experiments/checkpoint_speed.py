@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -25,11 +24,8 @@ from unittest import mock
 import numpy as np
 import torch
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from marl_tsc.dqn import DQNConfig, ReplayBuffer  # noqa: E402
-from marl_tsc.learner import Learner, learner_from_checkpoint, load_checkpoint, save_checkpoint  # noqa: E402
+from marl_tsc.dqn import DQNConfig, ReplayBuffer
+from marl_tsc.learner import Learner, learner_from_checkpoint, load_checkpoint, save_checkpoint
 
 
 def numpy_state(buffer: ReplayBuffer) -> dict:

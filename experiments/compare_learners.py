@@ -27,16 +27,12 @@ scenario the first folder that has it is that name's.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from marl_tsc.files import read_csv, write_text  # noqa: E402
-from marl_tsc.stats import ci_text, paired_differences  # noqa: E402
+from marl_tsc.files import read_csv, write_text
+from marl_tsc.stats import ci_text, paired_differences
 
 GRIDLOCK_DELAY = 100.0
 """s/veh: a validation check above this counts as gridlocked (docs/ablation.md, "City learner")"""

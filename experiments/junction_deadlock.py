@@ -29,17 +29,12 @@ counts a run in which the env broke a ring as a run with a ring, though the env'
 from __future__ import annotations
 
 import argparse
-import sys
 from collections import Counter
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from marl_tsc.evaluation import evaluation_run  # noqa: E402
-from marl_tsc.files import json_object  # noqa: E402
-from marl_tsc.isolation import in_fresh_simulator  # noqa: E402
-from marl_tsc.presets import load_preset  # noqa: E402
+from marl_tsc.evaluation import evaluation_run
+from marl_tsc.files import json_object
+from marl_tsc.isolation import in_fresh_simulator
+from marl_tsc.presets import load_preset
 
 
 def stuck_vehicles(api: object, stuck_s: float) -> list[dict]:

@@ -39,12 +39,8 @@ import json
 import multiprocessing
 import resource
 import statistics
-import sys
 import time
 from pathlib import Path
-
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 
 def measure(task: dict) -> dict:

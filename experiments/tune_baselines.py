@@ -18,14 +18,11 @@ import json
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from marl_tsc.files import write_csv, write_json, write_text  # noqa: E402
-from marl_tsc.presets import load_preset  # noqa: E402
-from marl_tsc.seeds import VALIDATION_BASE  # noqa: E402
-from marl_tsc.tables import markdown_table  # noqa: E402
-from marl_tsc.tuning import configurations, tune  # noqa: E402
+from marl_tsc.files import write_csv, write_json, write_text
+from marl_tsc.presets import load_preset
+from marl_tsc.seeds import VALIDATION_BASE
+from marl_tsc.tables import markdown_table
+from marl_tsc.tuning import configurations, tune
 
 GRIDS: dict[str, dict[str, list]] = {
     "fixed": {

@@ -17,18 +17,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from marl_tsc.evaluation import evaluate  # noqa: E402
-from marl_tsc.files import write_csv, write_text  # noqa: E402
-from marl_tsc.learner import model_to_use  # noqa: E402
-from marl_tsc.paper import FIG5_MODEL, model_name, seed_label  # noqa: E402
-from marl_tsc.stats import paired  # noqa: E402
-from marl_tsc.tables import markdown_table  # noqa: E402
+from marl_tsc.evaluation import evaluate
+from marl_tsc.files import write_csv, write_text
+from marl_tsc.learner import model_to_use
+from marl_tsc.paper import FIG5_MODEL, model_name, seed_label
+from marl_tsc.stats import paired
+from marl_tsc.tables import markdown_table
 
 FAMILIES = ("avg_queue", "delay", "waiting_time")
 

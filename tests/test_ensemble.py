@@ -84,7 +84,7 @@ def test_training_keeps_the_ensemble_of_the_last_validated_models_when_it_valida
                      for e in (2, 3)], axis=0)  # fmt: skip
     assert np.allclose(controller.q_values(obs), means, atol=1e-6)
     assert controller.model_id not in {model_identity(m) for m in members}
-    # built afterwards from the kept checkpoints (experiments/ensembles.py), it is the same model
+    # built afterwards from the kept checkpoints, it is the same model
     rebuilt = ensemble_state(members)
     assert "buffer" not in rebuilt and model_identity(rebuilt) == controller.model_id
     assert torch.allclose(q_network(rebuilt)(torch.from_numpy(obs)), controller.q(torch.from_numpy(obs)))
