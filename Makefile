@@ -1,4 +1,5 @@
-# Two commands: `make run` (the paper replication on its intersection) and `make test`.
+# Two commands: `make run` (the benchmark on a generated 2x2 grid: does the city learner beat
+# five tuned baselines there?) and `make test`. The paper's study: marl-tsc replicate.
 # Both create .venv when missing and install the project into it.
 PYTHON ?= python3
 VENV ?= .venv
@@ -18,7 +19,7 @@ $(VENV)/.installed: pyproject.toml
 	touch $@
 
 run: setup
-	$(BIN)/python -m marl_tsc.replicate --out results/paper
+	$(BIN)/marl-tsc benchmark --net grid2x2 --seeds 0 1 2 --out results/first
 
 test: setup
 	$(BIN)/ruff check .

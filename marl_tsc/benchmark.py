@@ -54,7 +54,7 @@ from pathlib import Path
 from typing import Any
 
 from marl_tsc.benchmark_plan import plan_benchmark
-from marl_tsc.benchmark_report import report
+from marl_tsc.benchmark_report import answer, report
 from marl_tsc.benchmark_summary import SUMMARY_COLUMNS, summary_rows
 from marl_tsc.executor import ExecutorError, add_arguments, check_count
 from marl_tsc.files import output_folder, write_csv, write_json, write_text
@@ -128,7 +128,7 @@ def benchmark(
             tunings.append(
                 TuningRun(
                     plan.net,
-                    None,
+                    plan.demands,
                     grids,
                     runs_each,
                     folder,
@@ -174,7 +174,13 @@ def benchmark(
     ]
     summary = write_csv(out / "summary.csv", rows, SUMMARY_COLUMNS)
     report_file = write_text(out / "report.md", report(study, names, rows, learner, out, protocol, runs_each))
-    return {"rows": rows, "summary": summary, "report": report_file, "wall_s": study.wall_s}
+    return {
+        "rows": rows,
+        "summary": summary,
+        "report": report_file,
+        "answer": answer(study, names, rows),
+        "wall_s": study.wall_s,
+    }
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -241,6 +247,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for row in result["rows"]:
         seed = f" s{row['training_seed']}" if row["training_seed"] != "" else ""
         print(f"{row['scenario']:>14} {row['controller'] + seed:>16}  delay {row['delay_eval']:7.1f} s/veh")
+    print("\n" + "\n".join(result["answer"][4:]))  # the answer's table
     print(f"\nfiles: {result['summary']}, {result['report']}")
     return 0
 

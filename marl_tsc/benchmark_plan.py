@@ -10,6 +10,7 @@ from marl_tsc.env import TrafficSignalEnv
 from marl_tsc.pipeline import EvaluationPlan, ModelJob, training_config
 from marl_tsc.presets import Preset
 from marl_tsc.protocols import BASELINES, LEARNER, REFERENCE
+from marl_tsc.scenario import DEFAULT_PATTERN, is_named
 
 
 def _scenario_name(env: TrafficSignalEnv) -> str:
@@ -44,9 +45,12 @@ def plan_benchmark(
         names[net], agents[net] = name, len(env.possible_agents)
         labels = {f"{LEARNER}_s{seed}": f"{name}/{LEARNER}_s{seed}" for seed in seeds}
         labels_of[net] = labels
+        # a generated or shipped network is evaluated on the demand it trains on (its default
+        # pattern); a .sumocfg brings its own routes
+        demands = (DEFAULT_PATTERN,) if is_named(net) else None
         plans.append(
             EvaluationPlan(
-                net, None, (*labels, *baselines), runs, out / name / "eval", REFERENCE, models=labels
+                net, demands, (*labels, *baselines), runs, out / name / "eval", REFERENCE, models=labels
             )
         )
     jobs = []

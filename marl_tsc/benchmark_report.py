@@ -61,6 +61,7 @@ def report(
     """The benchmark's Markdown report (module docstring); writes the training curves.
     ``tuning_runs``: validation runs per baseline configuration (0: baselines untuned)."""
     lines = _preamble(study, preset, protocol, tuning_runs)
+    lines[1:1] = ["", *answer(study, names, rows)]
     for evaluation, (net, name) in zip(study.evaluations, names.items(), strict=True):
         scenario_rows = [r for r in rows if r["scenario"] == name]
         baselines = [r for r in scenario_rows if r["training_seed"] == ""]
@@ -82,6 +83,53 @@ def report(
             figure = learning_curves({LEARNER: logs}, ["delay", "avg_queue"], out / name / "training.png")
             lines += ["", f"![{name} training]({figure.relative_to(out)})"]
     return "\n".join(lines) + "\n"
+
+
+def answer(study: Study, names: dict[str, str], rows: list[dict]) -> list[str]:
+    """The report's opening: per scenario, does the learner beat every tuned baseline, by how
+    much, with paired 95% CIs (delay, s/veh), one row per training seed."""
+    table = []
+    for evaluation, name in zip(study.evaluations, names.values(), strict=True):
+        scenario_rows = [r for r in rows if r["scenario"] == name]
+        baselines = [r for r in scenario_rows if r["training_seed"] == ""]
+        learned = [r for r in scenario_rows if r["training_seed"] != ""]
+        if not baselines or not learned:
+            continue
+        best = min(baselines, key=lambda r: r["delay_eval"])
+        vs_best = {p["controller"]: p for p in paired(evaluation.rows, ["delay"], best["controller"])}
+        for row in learned:
+            diff = vs_best[f"{LEARNER}_s{row['training_seed']}"]
+            verdict = "yes" if diff["ci95_high"] < 0 else "no" if diff["ci95_low"] > 0 else "tie"
+            table.append(
+                [
+                    name,
+                    str(row["training_seed"]),
+                    _ci(row["delay_eval"], row["delay_eval_ci95_low"], row["delay_eval_ci95_high"]),
+                    f"{best['controller']} "
+                    + _ci(best["delay_eval"], best["delay_eval_ci95_low"], best["delay_eval_ci95_high"]),
+                    mean_ci(_as_summary(diff), 1),
+                    f"{100 * -diff['mean_diff'] / best['delay_eval']:+.1f}%",
+                    verdict,
+                ]
+            )
+    if not table:
+        return []
+    header = ["scenario", "seed", "learner", "best tuned baseline", "paired difference", "gain", "beats it?"]
+    wins = sum(r[-1] == "yes" for r in table)
+    return [
+        "## The answer",
+        "",
+        f"Does the learned controller beat the best tuned baseline? On {wins} of {len(table)} trainings "
+        "its delay (s/veh, mean [95% CI] over the evaluation runs) is lower with a paired 95% CI "
+        "that excludes 0 (`yes`); `no`: significantly higher; `tie`: the CI spans 0. Gain: the "
+        "paired difference in percent of the baseline's delay.",
+        "",
+        markdown_table(header, table),
+    ]
+
+
+def _ci(mean: float, low: float, high: float) -> str:
+    return mean_ci({"mean": mean, "ci95_low": low, "ci95_high": high}, 1)
 
 
 def _preamble(study: Study, preset: Preset, protocol: str, tuning_runs: int) -> list[str]:

@@ -118,6 +118,12 @@ def test_report_and_curves(benchmark_run):
     report = (benchmark_run / "report.md").read_text()
     assert "## tiny" in report and "paired vs max_pressure" in report
     assert "protocol `resco`, learner preset `city` (extends `resco`)" in report  # the default learner
+    # the report opens with the answer: one row per training seed against the best baseline
+    answer = report[report.index("## The answer") : report.index("## tiny")]
+    assert report.index("## The answer") < report.index("Delay: time loss")
+    rows = [line for line in answer.splitlines() if line.startswith("| tiny |")]
+    assert [row.split(" | ")[1] for row in rows] == ["0", "1"]
+    assert all(row.rstrip(" |").rsplit("| ", 1)[1] in {"yes", "no", "tie"} for row in rows)
     assert "dqn over 2 training seeds" in report and "paired vs best baseline (" in report
     assert "dqn below the best baseline (" in report
     assert (
@@ -289,7 +295,9 @@ def test_the_city_preset_is_the_ablation_it_was_chosen_from():
     city = load_preset(ABLATION_CITIES / "resco_city.toml")
     chosen = load_preset(ROOT / "experiments" / "ablation_cities" / "resco_unblock_id_buffer.toml")
     assert _preset_differences(city, chosen) == set()
-    assert _preset_differences(city, load_preset(ABLATION_CITIES / "resco_unblock_id.toml")) == {"dqn.buffer_size"}
+    assert _preset_differences(city, load_preset(ABLATION_CITIES / "resco_unblock_id.toml")) == {
+        "dqn.buffer_size"
+    }
 
 
 def test_the_release_keep_preset_only_keeps_the_validated_models():
@@ -356,7 +364,10 @@ def test_the_shipped_backlog_preset_is_the_measured_ablation():
         ROOT / "experiments" / "ablation_cities" / "resco_city_release_gamma95_backlog_reward.toml"
     )
     assert _preset_differences(shipped, measured) == set()
-    assert _preset_differences(shipped, load_preset(ABLATION_CITIES / "resco_city_release.toml")) == {"env.reward", "dqn.gamma"}
+    assert _preset_differences(shipped, load_preset(ABLATION_CITIES / "resco_city_release.toml")) == {
+        "env.reward",
+        "dqn.gamma",
+    }
 
 
 def test_the_backlog_recipe_with_rings_standing_differs_from_the_shipped_one_by_the_release():
@@ -365,10 +376,13 @@ def test_the_backlog_recipe_with_rings_standing_differs_from_the_shipped_one_by_
         ROOT / "experiments" / "ablation_cities" / "resco_city_gamma95_backlog_reward.toml"
     )
     assert _preset_differences(rings_stand, measured) == set()
-    assert _preset_differences(rings_stand, load_preset(ABLATION_CITIES / "resco_city_release_backlog.toml")) == {
-        "env.release_rings"
+    assert _preset_differences(
+        rings_stand, load_preset(ABLATION_CITIES / "resco_city_release_backlog.toml")
+    ) == {"env.release_rings"}
+    assert _preset_differences(rings_stand, load_preset(ABLATION_CITIES / "resco_city.toml")) == {
+        "env.reward",
+        "dqn.gamma",
     }
-    assert _preset_differences(rings_stand, load_preset(ABLATION_CITIES / "resco_city.toml")) == {"env.reward", "dqn.gamma"}
     assert not rings_stand.env.get("release_rings", False)
 
 
@@ -489,3 +503,11 @@ def _close(a: str, b: str) -> bool:
     except ValueError:
         return a == b
     return math.isclose(x, y, rel_tol=1e-12) or (math.isnan(x) and math.isnan(y))
+
+
+def test_a_generated_network_is_tuned_and_evaluated_on_the_demand_it_trains_on(tiny_sumocfg, tmp_path):
+    """A named network would otherwise be evaluated on all of P1-P4 (80 runs for 20) while its
+    models train on P1; a .sumocfg brings its own routes."""
+    jobs, plans, _ = plan_benchmark(load_preset("city"), ["grid2x2", str(tiny_sumocfg)], [0], tmp_path, 2, 1)
+    assert [p.demands for p in plans] == [("P1",), None]
+    assert {j.config.demand for j in jobs} == {None}  # the env's default pattern, P1, for grid2x2

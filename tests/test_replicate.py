@@ -97,7 +97,10 @@ def test_bad_presets_are_named(tmp_path):
     with pytest.raises(ValueError, match=r"mine.toml: \[train\] keep_validated must be true or false, got 1"):
         load_preset(bad)
     bad.write_text("[train]\nkeep_validated = true\n")
-    assert load_preset(bad).keep_validated and not load_preset(ABLATION_CITIES / "resco_unblock_id.toml").keep_validated
+    assert (
+        load_preset(bad).keep_validated
+        and not load_preset(ABLATION_CITIES / "resco_unblock_id.toml").keep_validated
+    )
 
 
 def test_quick_replication_on_ray_equals_the_local_pool(quick, ray_instance, tmp_path):
