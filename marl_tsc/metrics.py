@@ -141,7 +141,7 @@ class EpisodeStatistics(dict):
 
     Deprecated: marl_tsc's metrics used to live under ``"episode"``; they are now under
     ``infos[agent]["metrics"]``. Reading a metric from here (``info["episode"]["avg_queue"]``)
-    still works, with a DeprecationWarning, until the next minor version.
+    still works, with a DeprecationWarning, until 0.3.0 (CHANGELOG.md).
     """
 
     def __init__(self, r: float, l: int, t: float, metrics: dict[str, float]) -> None:  # noqa: E741

@@ -51,13 +51,29 @@ def time_in_sumo(profile: dict[str, float]) -> str:
 
 
 def report(results: dict, logs: dict[str, list[dict]]) -> str:
-    """The replication report, Markdown; every number is what this run measured."""
+    """The replication report, Markdown; every number is what this run measured. One section
+    per artefact of the paper, then what the run shows and the choices the paper left open."""
+    sections = (
+        _header(results),
+        _fig4(results, logs),
+        _table4(results),
+        _fig5(results),
+        _against_every_benchmark(results),
+        _generalisation(results),
+        _what_this_run_shows(results),
+        _choices(results),
+    )
+    return "\n".join(line for section in sections for line in section)
+
+
+def _header(results: dict) -> list[str]:
+    """Title, budget, seeds, env options, wall times and versions."""
     runs, episodes, seeds = results["runs"], results["episodes"], results["seeds"]
-    many = len(seeds) > 1
     lines = ["# Replication: Guo, Wang, Chan, Askary (ITSC 2019)", ""]
     if results["quick"]:
         lines += ["**Quick mode**: a smoke test with a tiny budget; the numbers below mean nothing.", ""]
-    lines += [
+    return [
+        *lines,
         f"Preset `{results['preset']}`; {episodes} training episodes per pattern and training seed; "
         f"training seeds {seeds}; {runs} evaluation runs per model, benchmark and pattern (SUMO seeds "
         f"100000+, the same for every controller); env options `{results['env_options']}`.",
@@ -67,11 +83,18 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         f"total {results['wall_s']['total']:.0f} s. {time_in_sumo(results.get('profile', {}))}"
         f"Versions: `{results['versions']}`.",
         "",
+    ]
+
+
+def _fig4(results: dict, logs: dict[str, list[dict]]) -> list[str]:
+    """Fig. 4: the training curves, and each model's first and last episode."""
+    seeds = results["seeds"]
+    return [
         "## Fig. 4: training convergence",
         "",
         "![Fig. 4](fig4_training.png)",
         "",
-        ("Mean over training seeds, shaded from the best to the worst seed." if many else ""),
+        ("Mean over training seeds, shaded from the best to the worst seed." if len(seeds) > 1 else ""),
         "",
         markdown_table(
             [
@@ -88,6 +111,12 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         "A policy that holds one phase shows as one dominant phase count and a large final queue.",
         "",
     ]
+
+
+def _table4(results: dict) -> list[str]:
+    """Table IV: every model on every pattern, ours beside the paper's, and gridlocked seeds."""
+    runs, seeds = results["runs"], results["seeds"]
+    many = len(seeds) > 1
     cells = {(r["train"], r["test"]): r for r in results["table4"]}
     spread = (
         f"mean over the {len(seeds)} training seeds of each model's mean over {runs} runs, best and "
@@ -95,7 +124,12 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         if many
         else f"mean over {runs} runs, 95% CI half-widths in brackets"
     )
-    lines += [
+    gridlocked = [
+        f"{c['train']}->{c['test']}: {c['gridlocked_seeds']}"
+        for c in results["table4"]
+        if c["gridlocked_seeds"]
+    ]
+    return [
         "## Table IV: generalisation",
         "",
         f"Average queue length (vehicles per lane) / average wait time (s per vehicle). Ours: {spread}.",
@@ -109,16 +143,17 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         _train_test_table(
             lambda t, d: f"{cells[(t, d)]['paper_avg_queue']:.2f} / {cells[(t, d)]['paper_avg_wait']:.2f}"
         ),
-    ]
-    gridlocked = [
-        f"{c['train']}->{c['test']}: {c['gridlocked_seeds']}"
-        for c in results["table4"]
-        if c["gridlocked_seeds"]
-    ]
-    lines += [
         "",
         f"Gridlocked seeds (mean queue > {GRIDLOCK_QUEUE:g} veh/lane): {', '.join(gridlocked) or 'none'}.",
         "",
+    ]
+
+
+def _fig5(results: dict) -> list[str]:
+    """Fig. 5: RL against the benchmarks per pattern, and the improvement over delay_based."""
+    seeds = results["seeds"]
+    many = len(seeds) > 1
+    lines = [
         "## Fig. 5: RL against the benchmarks",
         "",
         "![Fig. 5 queue](fig5_avg_queue.png)",
@@ -156,16 +191,23 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
     )
     lo_q, hi_q = PAPER_IMPROVEMENT["avg_queue"]
     lo_w, hi_w = PAPER_IMPROVEMENT["avg_wait"]
-    lines += [
+    return [
+        *lines,
         "",
         f"The paper states {lo_q:.0f}-{hi_q:.0f}% (queue) and {lo_w:.0f}-{hi_w:.0f}% (wait).",
         "",
+    ]
+
+
+def _against_every_benchmark(results: dict) -> list[str]:
+    """Per benchmark and pattern, the training seeds whose model is significantly better."""
+    return [
         "## RL against every benchmark, over training seeds",
         "",
-        f"Per pattern, the training seeds (of {len(seeds)}) whose matched model is significantly lower than "
-        "the benchmark on both queue and wait (paired 95% CI of the difference below 0), and those "
-        "significantly higher on either; improvement in percent of the benchmark's mean, mean over "
-        "seeds [lowest, highest].",
+        f"Per pattern, the training seeds (of {len(results['seeds'])}) whose matched model is "
+        "significantly lower than the benchmark on both queue and wait (paired 95% CI of the "
+        "difference below 0), and those significantly higher on either; improvement in percent of "
+        "the benchmark's mean, mean over seeds [lowest, highest].",
         "",
         markdown_table(
             [
@@ -189,7 +231,16 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
             ],
         ),
     ]
-    lines += [
+
+
+def _generalisation(results: dict) -> list[str]:
+    """Each model paired with max-pressure on every pattern."""
+    gen = {(r["train"], r["test"]): r for r in results["generalisation"]}
+
+    def verdict(g: dict) -> str:
+        return f"{g['better']}/{g['seeds']} ({g['worse']} worse), {_pct(g, 'avg_queue')}"
+
+    return [
         "",
         "## Generalisation against max-pressure, over training seeds",
         "",
@@ -197,10 +248,12 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         "seeds significantly better on both queue and wait / seeds (significantly worse on either), "
         "queue improvement mean over seeds [lowest, highest].",
         "",
+        _train_test_table(lambda t, d: verdict(gen[(t, d)])),
     ]
-    gen = {(r["train"], r["test"]): r for r in results["generalisation"]}
-    verdict = lambda g: f"{g['better']}/{g['seeds']} ({g['worse']} worse), {_pct(g, 'avg_queue')}"  # noqa: E731
-    lines.append(_train_test_table(lambda t, d: verdict(gen[(t, d)])))
+
+
+def _what_this_run_shows(results: dict) -> list[str]:
+    """The run's verdicts in two lines."""
     everywhere = [
         p
         for p in TEST_PATTERNS
@@ -211,7 +264,7 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         for g in results["generalisation"]
         if g["train"] != g["test"] and g["better"] == g["seeds"]
     ]
-    lines += [
+    return [
         "",
         "## What this run shows",
         "",
@@ -222,7 +275,11 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         "- See docs/replication.md for the choices the paper left open and a discussion of the differences.",
         "",
     ]
-    lines += [
+
+
+def _choices(results: dict) -> list[str]:
+    """The choices the paper left open, as this run made them."""
+    return [
         "## Choices the paper left open",
         "",
         "| choice | ours |",
@@ -239,7 +296,6 @@ def report(results: dict, logs: dict[str, list[dict]]) -> str:
         "| training seeds | the paper trains once; we train each pattern once per seed, report the spread |",
         "",
     ]
-    return "\n".join(lines)
 
 
 def _train_test_table(cell: Callable[[str, str], str]) -> str:
