@@ -39,6 +39,7 @@ from marl_tsc.episode import run_episode
 from marl_tsc.executor import Outcome, make_executor
 from marl_tsc.files import output_folder, write_csv, write_json, write_text
 from marl_tsc.isolation import in_fresh_simulator
+from marl_tsc.locks import releasing
 from marl_tsc.plots import box_plots
 from marl_tsc.seeds import EVALUATION_BASE, validation_seed
 from marl_tsc.stats import paired, summarize
@@ -332,8 +333,10 @@ class EvaluationRun:
     def finish(self) -> Evaluation:
         """Summaries, paired differences, box plots and the report of every row this
         configuration asks for (module docstring)."""
-        wanted = {_task_key(t) for t in self.tasks}
-        rows = [r for r in self.rows if _row_key(r) in wanted]
+        # in the planned order, not the order the episodes finished in: every mean below is then
+        # the same float whether the run went straight through or was resumed after a kill
+        order = {_task_key(t): i for i, t in enumerate(self.tasks)}
+        rows = sorted((r for r in self.rows if _row_key(r) in order), key=lambda r: order[_row_key(r)])
         controllers, out, reference = self.controllers, self.out, self.reference
         summary = summarize(rows, METRICS, by=("controller", "demand"))
         comparison = paired(rows, METRICS, reference) if reference in controllers else []
@@ -388,6 +391,7 @@ def run_evaluation(
     return run.finish()
 
 
+@releasing
 def evaluate(
     net: str,
     demands: Sequence[str] | None,

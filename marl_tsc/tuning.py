@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -130,7 +131,7 @@ class TuningRun:
         rows = []
         for label, (baseline, opts) in self.configs.items():
             mine = [r for r in result.rows if r["controller"] == label]
-            means = {m: sum(float(r[m]) for r in mine) / len(mine) for m in METRICS}
+            means = {m: math.fsum(float(r[m]) for r in mine) / len(mine) for m in METRICS}  # exact sum
             rows.append({"label": label, "baseline": baseline, "options": json.dumps(opts), **means})
         best = {
             baseline: min((r for r in rows if r["baseline"] == baseline), key=lambda r: r[self.metric])
