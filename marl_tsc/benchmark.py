@@ -58,14 +58,17 @@ from marl_tsc.benchmark_report import answer, report
 from marl_tsc.benchmark_summary import SUMMARY_COLUMNS, summary_rows
 from marl_tsc.executor import ExecutorError, add_arguments, check_count
 from marl_tsc.files import output_folder, write_csv, write_json, write_text
+from marl_tsc.locks import releasing
 from marl_tsc.pipeline import evaluate_plans, train_models
 from marl_tsc.presets import load_preset
 from marl_tsc.protocols import BASELINES, PROTOCOL_OPTIONS, PROTOCOLS, REFERENCE, RESCO_PUBLISHED
+from marl_tsc.signals import as_command
 from marl_tsc.tuning import CITY_GRIDS, TuningRun, without_upstream
 
 __all__ = ["BASELINES", "RESCO_PUBLISHED", "SUMMARY_COLUMNS", "benchmark", "main", "plan_benchmark"]
 
 
+@releasing
 def benchmark(
     nets: Sequence[str],
     seeds: Sequence[int],
@@ -241,7 +244,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             address=args.address,
             progress=not args.no_progress,
         )
-    except (ValueError, TypeError, FileNotFoundError, RuntimeError, ExecutorError) as err:
+    except (ValueError, TypeError, OSError, RuntimeError, ExecutorError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     for row in result["rows"]:
@@ -253,4 +256,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(as_command(main))

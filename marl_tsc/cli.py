@@ -17,6 +17,7 @@ import sys
 from collections.abc import Sequence
 
 from marl_tsc import __version__
+from marl_tsc.signals import stop_on_signals
 
 SUBCOMMANDS: dict[str, str] = {
     "run": "train shared-weight DQN agents on a network, then compare them with the baselines",
@@ -54,6 +55,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = _parser().parse_args(argv)  # --help, --version, or an unknown subcommand (exit 2)
         name, rest = args.subcommand, args.args
     module = importlib.import_module(f"marl_tsc.{name}")
+    stop_on_signals()  # SIGTERM, SIGHUP, SIGINT end the subcommand and every worker it started
     return int(module.main(rest) or 0)
 
 

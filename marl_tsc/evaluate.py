@@ -24,6 +24,7 @@ from typing import Any
 from marl_tsc.controllers import BASELINES
 from marl_tsc.evaluation import EVALUATION_SEED, evaluate
 from marl_tsc.executor import ExecutorError, add_arguments
+from marl_tsc.signals import as_command
 from marl_tsc.tables import summary_table
 
 
@@ -118,7 +119,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             backend=args.backend,
             address=args.address,
         )
-    except (ValueError, TypeError, FileNotFoundError, ExecutorError) as err:
+    except (ValueError, TypeError, OSError, ExecutorError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     demands = list(dict.fromkeys(r["demand"] for r in result.rows))
@@ -135,4 +136,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":
     os.environ.setdefault("PYTHONHASHSEED", "0")
-    raise SystemExit(main())
+    raise SystemExit(as_command(main))

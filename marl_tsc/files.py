@@ -8,10 +8,13 @@ import glob
 import hashlib
 import json
 import os
+import shutil
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
+
+from marl_tsc.locks import lock_folder, process_runs
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -32,10 +35,41 @@ def atomic_write(path: Path, write: Callable[[Path], Any]) -> Path:
         with tmp.open("rb") as handle:
             os.fsync(handle.fileno())
         os.replace(tmp, path)
+    except (OSError, RuntimeError) as err:
+        failure = _write_failure(path, err)
+        if failure is None:
+            raise
+        raise failure from err
     finally:
         if tmp.exists():
             tmp.unlink()
     return path
+
+
+def _write_failure(path: Path, err: BaseException) -> OSError | None:
+    """A failed write as an OSError that names the file, the cause and the free space, with no
+    library internals; None for an error that is not the file system's. torch's zip writer
+    reports a full disk as ``RuntimeError: [enforce fail at inline_container.cc:...] unexpected
+    pos``: it counts as the file system's."""
+    if isinstance(err, RuntimeError) and not any(
+        key in str(err) for key in ("inline_container", "PytorchStreamWriter", "unexpected pos")
+    ):
+        return None
+    try:
+        free = shutil.disk_usage(path.parent).free
+    except OSError:
+        free = None
+    space = f"; {free} bytes free on its file system" if free is not None else ""
+    if isinstance(err, OSError) and err.strerror:
+        cause = err.strerror
+    elif isinstance(err, OSError):
+        cause = str(err)
+    else:
+        cause = "no space left on the device" if free is not None and free < 2**20 else "the write failed"
+    message = (
+        f"cannot write {path}: {cause}{space}; nothing was written there (the previous file, if any, is kept)"
+    )
+    return OSError(err.errno, message) if isinstance(err, OSError) and err.errno else OSError(message)
 
 
 def remove_stale_temporaries(path: Path) -> list[Path]:
@@ -53,15 +87,7 @@ def remove_stale_temporaries(path: Path) -> list[Path]:
 
 
 def _process_runs(pid: int) -> bool:
-    if pid == os.getpid() or os.name != "posix":
-        return True
-    try:
-        os.kill(pid, 0)  # signal 0: only asks whether the process exists
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # it exists, another user's
-        return True
-    return True
+    return pid == os.getpid() or process_runs(pid)
 
 
 def write_text(path: Path, text: str) -> Path:
@@ -132,14 +158,16 @@ def package_data(name: str) -> Path:
 
 
 def output_folder(path: Path, argument: str = "--out") -> Path:
-    """``path`` as a folder results can be written into; ValueError naming ``argument`` when
-    it is a file or lies below one (checked before any work starts)."""
+    """``path`` as a folder results can be written into, created and locked for this process
+    (:mod:`marl_tsc.locks`: one run per folder). Checked before any work starts: ValueError
+    naming ``argument`` when it is a file or lies below one; :class:`~marl_tsc.locks.FolderInUse`
+    when another process holds it."""
     path = Path(path)
     for folder in (path, *path.parents):
         if folder.exists() and not folder.is_dir():
             where = "is a file" if folder == path else f"lies below the file {folder}"
             raise ValueError(f"{argument} {path} {where}; expected a folder (or a path to create one)")
-    return path
+    return lock_folder(path, argument)
 
 
 def file_digest(path: Path) -> str:

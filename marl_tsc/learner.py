@@ -253,9 +253,10 @@ def model_description(state: dict[str, Any]) -> str:
     return f"ensemble of {len(state['ensemble'])} models"
 
 
-def load_resumable(path: Path) -> dict[str, Any] | None:
+def load_resumable(path: Path, warn: bool = True) -> dict[str, Any] | None:
     """The state to resume from: the checkpoint at ``path``, else (missing, or unreadable after a
-    crash) the previous one, said on stderr; None when there is neither."""
+    crash: empty, truncated) the previous one, said on stderr naming both (``warn``); None when
+    there is neither. ValueError naming the folder and how to start over when both are bad."""
     path, previous = Path(path), previous_checkpoint(path)
     try:
         return load_checkpoint(path)
@@ -263,13 +264,24 @@ def load_resumable(path: Path) -> dict[str, Any] | None:
         if not previous.is_file():
             if isinstance(err, FileNotFoundError):
                 return None
-            raise
-        state = load_checkpoint(previous)
-        print(
-            f"{path}: {err}; resuming from the previous checkpoint {previous} "
-            f"({state['counters']['episode']} episodes)",
-            file=sys.stderr,
-        )
+            raise ValueError(
+                f"{err}; there is no previous checkpoint {previous.name} to resume from. To train "
+                f"this model anew, remove {path} (or the folder {path.parent})"
+            ) from err
+        try:
+            state = load_checkpoint(previous)
+        except ValueError as second:
+            raise ValueError(
+                f"neither {path.name} nor {previous.name} in {path.parent} is a readable checkpoint "
+                f"({err}; {second}). To train this model anew, remove both files (or the folder "
+                f"{path.parent})"
+            ) from second
+        if warn:
+            print(
+                f"warning: {err}; resuming from the previous checkpoint {previous} "
+                f"({state['counters']['episode']} episodes)",
+                file=sys.stderr,
+            )
         return state
 
 
@@ -280,8 +292,11 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
         raise FileNotFoundError(f"checkpoint not found: {path}")
     try:
         state = torch.load(path, map_location="cpu", weights_only=False)
+    except OSError as err:  # the file system's: permission, I/O
+        raise OSError(err.errno, f"cannot read checkpoint {path}: {err.strerror or err}") from err
     except Exception as err:
-        raise ValueError(f"{path} is not a marl_tsc checkpoint: {err}") from err
+        why = "empty" if path.stat().st_size == 0 else "truncated, or not written by marl_tsc"
+        raise ValueError(f"{path} is not a marl_tsc checkpoint ({why}: {type(err).__name__})") from err
     if not isinstance(state, dict) or "q" not in state or "shape" not in state:
         raise ValueError(f"{path} is not a marl_tsc checkpoint (no Q-network weights)")
     return state

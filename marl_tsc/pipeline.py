@@ -35,7 +35,7 @@ from tqdm import tqdm
 from marl_tsc.evaluation import EVALUATION_SEED, Evaluation, EvaluationRun, episode_task, evaluate, validate
 from marl_tsc.executor import Outcome, default_workers, make_executor
 from marl_tsc.files import write_csv
-from marl_tsc.learner import load_checkpoint, model_to_use
+from marl_tsc.learner import load_resumable, model_to_use
 from marl_tsc.presets import Preset
 from marl_tsc.training import TrainConfig, train
 
@@ -105,7 +105,8 @@ def train_task(job: ModelJob) -> TrainedModel:
     writes its training log."""
     start = time.perf_counter()
     checkpoint = Path(job.config.checkpoint)
-    before = load_checkpoint(checkpoint)["counters"]["episode"] if checkpoint.exists() else 0
+    resumed = load_resumable(checkpoint, warn=False)  # train() says which file it resumes from
+    before = resumed["counters"]["episode"] if resumed else 0
     learner = train(job.config, validate if job.config.validate_every else None)
     write_csv(job.log or checkpoint.with_suffix(".csv"), learner.log)
     return TrainedModel(

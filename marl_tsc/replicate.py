@@ -37,16 +37,19 @@ from typing import Any
 from marl_tsc import paper
 from marl_tsc.executor import ExecutorError, add_arguments, check_count
 from marl_tsc.files import output_folder, write_csv, write_json, write_text
+from marl_tsc.locks import releasing
 from marl_tsc.paper import BENCHMARKS, TEST_PATTERNS, TRAIN_PATTERNS, TRAIN_SEEDS, model_label, model_name
 from marl_tsc.paper_report import compare_sweeps, report, versions
 from marl_tsc.pipeline import EvaluationPlan, ModelJob, run_study, training_config
 from marl_tsc.plots import box_plots, learning_curves
 from marl_tsc.presets import load_preset
+from marl_tsc.signals import as_command
 from marl_tsc.stats import paired
 
 QUICK = {"episodes": 3, "horizon": 300, "runs": 2, "batch_size": 16, "seeds": 2}  # learns from episode 1
 
 
+@releasing
 def replicate(
     out: Path,
     preset: str = "paper",
@@ -66,7 +69,6 @@ def replicate(
     the mean over seeds with the best and worst seed. ``compare``: output folders of sweeps over
     training seeds (``python -m marl_tsc.sweep experiments/sweeps/seeds_paper.toml`` and
     ``seeds_robust.toml``); the report then gains a section with those presets side by side."""
-    out = output_folder(out)
     if episodes is not None:
         check_count("--episodes", episodes, 1)
     check_count("--runs", runs, 1)
@@ -80,6 +82,7 @@ def replicate(
             if not (Path(sweep) / name).is_file():
                 raise FileNotFoundError(f"--compare {sweep}: no {name}; expected a sweep over training seeds")
     spec = load_preset(preset)
+    out = output_folder(out)  # every argument checked: lock the folder, then work
     env_options = dict(spec.env)
     episodes = spec.episodes if episodes is None else episodes
     if quick:
@@ -230,7 +233,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.address,
             args.compare,
         )
-    except (ValueError, FileNotFoundError, ExecutorError) as err:
+    except (ValueError, OSError, ExecutorError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print("\nTable IV (ours: mean over training seeds / paper), queue / wait:")
@@ -250,4 +253,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(as_command(main))

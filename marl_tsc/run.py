@@ -32,10 +32,12 @@ from marl_tsc.env import TrafficSignalEnv
 from marl_tsc.evaluation import EVALUATION_SEED
 from marl_tsc.executor import ExecutorError, add_arguments, check_count
 from marl_tsc.files import output_folder
+from marl_tsc.locks import releasing
 from marl_tsc.pipeline import EvaluationPlan, ModelJob, run_study, training_config
 from marl_tsc.plots import learning_curves
 from marl_tsc.presets import load_preset
 from marl_tsc.signal import is_paper_layout
+from marl_tsc.signals import as_command
 from marl_tsc.sim import SimulationError, gui_binary
 from marl_tsc.tables import summary_table
 from marl_tsc.watch import watch
@@ -46,6 +48,7 @@ the registry's full list is :data:`marl_tsc.controllers.BASELINES`"""
 MODEL = "dqn"  # the trained model's label in the tables
 
 
+@releasing
 def run(
     net: str,
     demand: str | None = "P1",
@@ -185,7 +188,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.backend,
             args.address,
         )
-    except (ValueError, TypeError, FileNotFoundError, RuntimeError, ExecutorError) as err:
+    except (ValueError, TypeError, OSError, RuntimeError, ExecutorError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(
@@ -210,4 +213,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(as_command(main))

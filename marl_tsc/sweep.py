@@ -39,9 +39,11 @@ from marl_tsc.controllers import CONTROLLERS
 from marl_tsc.evaluation import EVALUATION_SEED
 from marl_tsc.executor import ExecutorError, add_arguments
 from marl_tsc.files import output_folder, read_toml, write_csv, write_json, write_text
+from marl_tsc.locks import releasing
 from marl_tsc.metrics import GRIDLOCK_QUEUE, gridlocked
 from marl_tsc.pipeline import LEARNED, EvaluationPlan, ModelJob, run_study, training_config
 from marl_tsc.presets import load_preset
+from marl_tsc.signals import as_command
 from marl_tsc.tables import markdown_table, mean_ci
 
 
@@ -109,6 +111,7 @@ def model_label(seed: int) -> str:
     return f"{LEARNED}_s{seed}"
 
 
+@releasing
 def run_sweep(
     config: SweepConfig,
     out: Path,
@@ -119,8 +122,8 @@ def run_sweep(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Run (or resume) a sweep into ``out``; returns the evaluation summaries and failures."""
-    out = output_folder(out)
     spec = load_preset(config.preset)
+    out = output_folder(out)
     env_options = {**spec.env, **config.env}
     groups = _groups(config)
     write_json(out / "sweep.json", asdict(config))
@@ -282,7 +285,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             address=args.address,
             progress=not args.no_progress,
         )
-    except (ValueError, TypeError, FileNotFoundError, ExecutorError) as err:
+    except (ValueError, TypeError, OSError, ExecutorError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print((out / "sweep.md").read_text())
@@ -290,4 +293,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(as_command(main))

@@ -24,6 +24,7 @@ from marl_tsc.env import TrafficSignalEnv
 from marl_tsc.episode import run_episode
 from marl_tsc.learner import load_checkpoint, trained_run
 from marl_tsc.seeds import EVALUATION_BASE
+from marl_tsc.signals import as_command
 from marl_tsc.sim import SimulationError
 
 
@@ -90,7 +91,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     options = {"horizon": args.horizon} if args.horizon else {}
     try:
         metrics = watch(args.net, args.demand, controller, args.checkpoint, args.seed, args.frames, options)
-    except (ValueError, TypeError, FileNotFoundError, ControllerError, SimulationError) as err:
+    except (ValueError, TypeError, OSError, ControllerError, SimulationError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print({k: round(v, 2) for k, v in metrics.items()})
@@ -98,4 +99,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(as_command(main))

@@ -511,3 +511,50 @@ def test_a_generated_network_is_tuned_and_evaluated_on_the_demand_it_trains_on(t
     jobs, plans, _ = plan_benchmark(load_preset("city"), ["grid2x2", str(tiny_sumocfg)], [0], tmp_path, 2, 1)
     assert [p.demands for p in plans] == [("P1",), None]
     assert {j.config.demand for j in jobs} == {None}  # the env's default pattern, P1, for grid2x2
+
+
+def _rows_in(path) -> int:
+    try:
+        return max(len(path.read_text().splitlines()) - 1, 0)
+    except OSError:
+        return 0
+
+
+def test_kill_9_in_training_tuning_and_evaluation_then_resume_gives_the_same_summary(
+    benchmark_run, tiny_sumocfg, tmp_path
+):
+    """The benchmark killed with -9 once in each phase, resumed each time: its summary.csv rows
+    are the uninterrupted run's (benchmark_run: the same arguments, but for two of its
+    baselines only, each tuned and evaluated on its own) to the last digit."""
+    import signal
+    import time
+
+    out = tmp_path / "killed"
+    argv = [sys.executable, "-m", "marl_tsc.benchmark", "--net", str(tiny_sumocfg), "--seeds", "0", "1"]
+    argv += ["--episodes", "2", "--runs", "2", "--workers", "2", "--no-progress", "--out", str(out)]
+    argv += ["--baselines", "max_pressure", "fixed"]
+    tiny = out / "tiny"
+    phases = {  # when to kill, and what shows that the phase was not done yet
+        "training": (
+            lambda: (tiny / "models" / "s0" / "model.pt").is_file(),
+            tiny / "models" / "s1" / "training.csv",
+        ),
+        "tuning": (lambda: _rows_in(tiny / "tuning" / "episodes.csv") > 0, tiny / "tuning" / "tuned.json"),
+        "evaluation": (lambda: _rows_in(tiny / "eval" / "episodes.csv") > 0, out / "summary.csv"),
+    }
+    hit = []
+    for phase, (started, done) in phases.items():
+        run = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + 120
+        while not started() and run.poll() is None:
+            assert time.monotonic() < deadline, f"{phase} never started"
+            time.sleep(0.02)
+        run.send_signal(signal.SIGKILL)
+        run.wait()
+        hit.append((phase, not done.exists()))
+        time.sleep(1.5)  # the orphaned workers end within a second (executor.PARENT_POLL_S)
+    assert subprocess.run(argv, capture_output=True).returncode == 0
+    assert hit[-1] == ("evaluation", True), hit  # the last kill came before the summary
+    kept = ("dqn", "max_pressure", "fixed")
+    expected = [row for row in _csv(benchmark_run / "summary.csv") if row["controller"] in kept]
+    assert _csv(out / "summary.csv") == expected, hit

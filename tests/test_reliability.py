@@ -3,9 +3,12 @@ work, interrupted files recover (docs/reliability.md lists every trial)."""
 
 from __future__ import annotations
 
+import csv
 import os
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -178,3 +181,183 @@ def test_an_identity_older_than_a_hyper_parameter_compares_with_its_default(tmp_
         check_identity(old, {**now, "dqn": {**now["dqn"], "lr_end": 1e-4}}, config)
     with pytest.raises(ValueError, match=r"dqn.gamma: 0.99 -> 0.95"):
         check_identity(old, {**now, "dqn": {**now["dqn"], "gamma": 0.95}}, config)
+
+
+_HOLD = (
+    "import sys, time; from marl_tsc.files import output_folder; "
+    "output_folder(sys.argv[1]); print('locked', flush=True); time.sleep(120)"
+)
+
+
+def test_a_second_run_into_a_folder_in_use_is_refused_before_any_work(tmp_path, capsys):
+    """Two runs into one --out: the second is refused at once, naming the folder and the
+    process that holds it; once that process is killed (-9), the lock is free and taken over."""
+    out = tmp_path / "X"
+    holder = subprocess.Popen([sys.executable, "-c", _HOLD, str(out)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        assert _run(out, "--net", "single") == 2
+        err = capsys.readouterr().err
+        assert f"--out {out} is in use by process {holder.pid}" in err and "choose another folder" in err
+        assert sorted(p.name for p in out.iterdir()) == [".marl_tsc.lock"]  # no work was done
+        assert evaluate_cli.main(["--net", "single", "--controllers", "fixed", *TINY, "--out", str(out)]) == 2
+        assert replicate.main(["--quick", "--out", str(out), "--no-progress"]) == 2
+    finally:
+        holder.kill()
+        holder.wait()
+    assert _run(out, "--net", "single") == 0  # the dead holder's lock is taken over
+    assert (out / "model.pt").is_file()
+
+
+def test_one_process_may_write_into_its_own_folder_twice_and_frees_it_at_the_end(tmp_path):
+    """A command called twice in one process (a resume, a test) reuses its own lock, and a
+    command that ended leaves its folder free for another process."""
+    from marl_tsc.files import output_folder
+    from marl_tsc.locks import release_folder
+
+    assert output_folder(tmp_path / "Y") == output_folder(tmp_path / "Y") == tmp_path / "Y"
+    release_folder(tmp_path / "Y")
+    out = tmp_path / "run"
+    assert _run(out, "--net", "single") == 0 and _run(out, "--net", "single") == 0
+    other = subprocess.run([sys.executable, "-c", _HOLD.replace("time.sleep(120)", "pass"), str(out)])
+    assert other.returncode == 0  # the folder is free once the command returned
+
+
+def _truncate(path, size=1000):
+    with open(path, "r+b") as handle:
+        handle.truncate(size)
+
+
+def test_a_truncated_checkpoint_falls_back_to_the_previous_one_naming_both(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert _run(out, "--net", "single", "--episodes", "2") == 0
+    _truncate(out / "model.pt")  # a partial write: more than nothing, less than a checkpoint
+    assert _run(out, "--net", "single", "--episodes", "3") == 0
+    err = capsys.readouterr().err
+    assert f"warning: {out / 'model.pt'} is not a marl_tsc checkpoint (truncated" in err
+    assert f"resuming from the previous checkpoint {out / 'model.prev.pt'} (1 episodes)" in err
+    assert "Error" not in err.split("truncated")[0]  # no torch internals before the cause
+
+
+def test_two_bad_checkpoints_name_the_folder_and_how_to_start_over(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert _run(out, "--net", "single", "--episodes", "2") == 0
+    _truncate(out / "model.pt")
+    (out / "model.prev.pt").write_bytes(b"")
+    assert _run(out, "--net", "single", "--episodes", "3") == 2
+    err = capsys.readouterr().err
+    assert f"neither model.pt nor model.prev.pt in {out} is a readable checkpoint" in err
+    assert f"To train this model anew, remove both files (or the folder {out})" in err
+    assert "Traceback" not in err
+
+
+def test_a_full_disk_names_the_file_and_the_cause_and_leaves_nothing_half_written(
+    tmp_path, capsys, monkeypatch
+):
+    """torch's zip writer says a full disk as `[enforce fail at inline_container.cc] unexpected
+    pos`: simulated without root by a torch.save that writes part of the file, then fails so."""
+    import collections
+
+    from marl_tsc import files, learner
+
+    def full_disk_save(state, target):
+        Path(target).write_bytes(b"x" * 4096)
+        raise RuntimeError("[enforce fail at inline_container.cc:672] . unexpected pos 126144 vs 126064")
+
+    usage = collections.namedtuple("usage", "total used free")
+    monkeypatch.setattr(learner.torch, "save", full_disk_save)
+    monkeypatch.setattr(files.shutil, "disk_usage", lambda folder: usage(6 << 20, 6 << 20, 0))
+    out = tmp_path / "run"
+    assert _run(out, "--net", "single") == 2
+    err = capsys.readouterr().err
+    assert re.search(
+        rf"cannot write {re.escape(str(out))}/model[.a-z]*pt: no space left on the device; 0 bytes free", err
+    )
+    assert "inline_container" not in err and "Traceback" not in err
+    assert not [p.name for p in out.iterdir() if p.name.endswith(".tmp") or p.suffix == ".pt"]
+
+
+def test_a_file_system_error_names_the_path_and_the_cause(tmp_path):
+    import errno
+
+    from marl_tsc.files import write_text
+
+    def no_space(tmp):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    with pytest.raises(
+        OSError, match=r"cannot write .*report.md: No space left on device; \d+ bytes free"
+    ) as raised:
+        atomic_write(tmp_path / "report.md", no_space)
+    assert raised.value.errno == errno.ENOSPC and os.listdir(tmp_path) == []
+    (tmp_path / "ro").mkdir()
+    os.chmod(tmp_path / "ro", 0o500)
+    try:
+        if os.geteuid() != 0:  # root writes anywhere: the permission case needs a user
+            with pytest.raises(OSError, match=r"cannot write .*ro/a.txt: Permission denied"):
+                write_text(tmp_path / "ro" / "a.txt", "a")
+    finally:
+        os.chmod(tmp_path / "ro", 0o700)
+
+
+def _parent(pid):
+    try:
+        return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[-1].split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def _alive(pid):
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[-1].split()[0] != "Z"  # a zombie has ended
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="reads the process tree from /proc")
+@pytest.mark.parametrize("stop", ["SIGTERM", "SIGHUP"])
+def test_a_signal_stops_every_worker_and_the_run_resumes_exactly(tmp_path, stop):
+    """SIGTERM or SIGHUP to an evaluation on a local pool: within seconds no process of its tree
+    runs, the forked episode processes below the workers included (they ran to the end of their
+    episode before). Run again after SIGTERM, it finishes the rows an uninterrupted run has."""
+    import signal
+    import time
+
+    from marl_tsc.signals import descendants
+
+    command = [sys.executable, "-m", "marl_tsc.evaluate", "--net", "grid3x3", "--demand", "P1"]
+    command += ["--controllers", "fixed", "max_pressure", "--runs", "2", "--horizon", "900"]
+    command += ["--workers", "2", "--no-progress"]
+    run = subprocess.Popen([*command, "--out", str(tmp_path / "X")], stderr=subprocess.PIPE, text=True)
+    seen: set[int] = set()
+    try:
+        deadline = time.monotonic() + 120
+        while True:  # until an episode runs in a process forked below a worker
+            tree = descendants(run.pid)
+            seen |= set(tree)
+            if any(_parent(pid) not in (run.pid, None) for pid in tree):
+                break
+            assert run.poll() is None and time.monotonic() < deadline, "no episode started"
+            time.sleep(0.02)
+        run.send_signal(getattr(signal, stop))
+        _, err = run.communicate(timeout=10)
+        assert run.returncode == 128 + getattr(signal, stop)
+        assert f"stopped by {stop}: every worker ended" in err and "Traceback" not in err
+        time.sleep(1.0)
+        assert not [pid for pid in seen if _alive(pid)]
+    finally:
+        run.kill()
+    if stop != "SIGTERM":
+        return  # the resume after SIGTERM stands for both: the same handler stops both
+    again = subprocess.run([*command, "--out", str(tmp_path / "X")], capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr[-2000:]
+    straight = subprocess.run([*command, "--out", str(tmp_path / "straight")], capture_output=True, text=True)
+    assert straight.returncode == 0, straight.stderr[-2000:]
+
+    def rows(folder):
+        keep = ("controller", "seed", "avg_queue", "delay", "throughput")
+        with open(folder / "episodes.csv") as handle:
+            return sorted(tuple(r[k] for k in keep) for r in csv.DictReader(handle))
+
+    assert rows(tmp_path / "X") == rows(tmp_path / "straight")
