@@ -1,6 +1,6 @@
 """Ablation of learner settings on the paper intersection, over training seeds.
 
-    python experiments/ablation.py --out results/ablation --episodes 60 --seeds 0 1 --runs 20 \
+    python -m experiments.ablation --out results/ablation --episodes 60 --seeds 0 1 --runs 20 \
         --variant paper \
         --variant "adam: optimizer=adam learning_rate=0.001 gamma=0.99 obs_scale=0.1 reward_scale=0.1"
 

@@ -1,7 +1,7 @@
 """What a training checkpoint costs, with the replay memory saved as tensors (today's format) or
-as numpy arrays (checkpoints before session 17), on the same learner, in one process.
+as numpy arrays (checkpoints before 2026-12-18), on the same learner, in one process.
 
-    python experiments/checkpoint_speed.py --obs-dim 97 --agents 7 --buffer 100000 --repeats 5
+    python -m experiments.checkpoint_speed --obs-dim 97 --agents 7 --buffer 100000 --repeats 5
 
 The learner has the shape of ingolstadt7 under preset ``resco_city`` by default (7 junctions,
 observations of 97 values, a full memory of 100000 transitions: an 80-MB checkpoint), its memory
@@ -29,7 +29,7 @@ from marl_tsc.learner import Learner, learner_from_checkpoint, load_checkpoint, 
 
 
 def numpy_state(buffer: ReplayBuffer) -> dict:
-    """The memory's state as checkpoints before session 17 held it: copies of the numpy arrays."""
+    """The memory's state as checkpoints before 2026-12-18 held it: copies of the numpy arrays."""
     return {
         **{k: getattr(buffer, k).copy() for k in ReplayBuffer.ARRAYS},
         "pos": buffer.pos,

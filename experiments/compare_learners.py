@@ -1,7 +1,7 @@
 """Learner variants side by side: benchmark output folders of one protocol, one row per variant
 and scenario (docs/ablation.md, "City learner").
 
-    python experiments/compare_learners.py base=results/resco_fresh \
+    python -m experiments.compare_learners base=results/resco_fresh \
         pressure=results/abl_resco_unblock_pressure --out results/compare_learners.md
 
 Each ``NAME=FOLDER`` is a ``python -m marl_tsc.benchmark`` output. Per variant, scenario and

@@ -1,7 +1,7 @@
 """Side by side: two sweeps over training seeds (e.g. presets ``paper`` and ``robust``), with
 the baselines and the paper's own numbers (Table IV, trained and tested on the same pattern).
 
-    python experiments/compare_presets.py results/seeds_paper results/seeds_robust --out results/presets.md
+    python -m experiments.compare_presets results/seeds_paper results/seeds_robust --out results/presets.md
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Fingerprints of training and evaluation, to show that a refactor changed no number.
 
-    .venv/bin/python experiments/fingerprint.py            # prints one line per fingerprint
+    .venv/bin/python -m experiments.fingerprint            # prints one line per fingerprint
 
 Trains 2 short episodes with each shipped preset (``single``/P1, 300 s; ``grid2x2``/P1, 300 s)
 and prints a SHA-256 of the learned weights and of the training log, then evaluates max-pressure

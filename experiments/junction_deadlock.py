@@ -1,7 +1,7 @@
 """Find deadlocks: vehicles standing inside a junction whose exits are free, and rings of
 standing vehicles each of which waits for the next.
 
-    python experiments/junction_deadlock.py --net ../shared/scenarios/cologne3/cologne3.sumocfg \
+    python -m experiments.junction_deadlock --net ../shared/scenarios/cologne3/cologne3.sumocfg \
         --controller dqn --checkpoint results/resco/cologne3/models/s0/model.best.pt --seed 100005
 
 Runs one episode of ``--controller`` in the env of ``--preset`` (default ``resco``) and, every

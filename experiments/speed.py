@@ -1,7 +1,7 @@
 """Simulator speed: bare libsumo stepping against the marl_tsc env loop, on the same scenario.
 
-    python experiments/speed.py --nets single arterial5 grid3x3 grid10x10 --repeats 3 --out results/speed
-    python experiments/speed.py --nets grid3x3 ../shared/scenarios/cologne3/cologne3.sumocfg --delta 5 \
+    python -m experiments.speed --nets single arterial5 grid3x3 grid10x10 --repeats 3 --out results/speed
+    python -m experiments.speed --nets grid3x3 ../shared/scenarios/cologne3/cologne3.sumocfg --delta 5 \
         --sumo-rl --out results/speed_sumo_rl
 
 For each network, demand P1, seed and horizon, and each repeat, in a fresh process each:

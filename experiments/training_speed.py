@@ -1,6 +1,6 @@
 """Training throughput of the shared-weight DQN: where the wall time goes, and actor processes.
 
-    python experiments/training_speed.py --net grid3x3 --episodes 3 --actors 0 1 2 --out results/tspeed
+    python -m experiments.training_speed --net grid3x3 --episodes 3 --actors 0 1 2 --out results/tspeed
 
 For each ``actors`` value K, in a fresh process: train ``episodes`` episodes of preset
 ``robust`` (K = 0: the simulation in the learner's process; K >= 1: K actor processes,

@@ -1,6 +1,6 @@
 """Tune the baselines on validation seeds, with the learner's selection rule.
 
-    .venv/bin/python experiments/tune_baselines.py --out results/tuning --runs 10
+    .venv/bin/python -m experiments.tune_baselines --out results/tuning --runs 10
 
 Every configuration of every baseline's grid (:data:`GRIDS`) runs on the paper intersection,
 patterns P1-P4, on validation seeds 200000 + r (never the evaluation seeds 100000 + r), in the
@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
         [
             "# Baseline tuning",
             "",
-            f"Command: `python experiments/tune_baselines.py {command}`; {args.runs} validation runs "
+            f"Command: `python -m experiments.tune_baselines {command}`; {args.runs} validation runs "
             f"(seeds {VALIDATION_BASE}+) per configuration and pattern; env {env_options}; "
             f"{len(configs)} configurations.",
             "",

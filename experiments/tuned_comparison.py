@@ -1,6 +1,6 @@
 """The learner against the tuned baselines, on the evaluation seeds, per independent metric.
 
-    .venv/bin/python experiments/tuned_comparison.py --replication results/robust3 \\
+    .venv/bin/python -m experiments.tuned_comparison --replication results/robust3 \\
         --tuned results/tuning/tuned.json --runs 50 --out results/tuned_comparison
 
 For each pattern, the replication's matched models (trained on the pattern; on P4 the P1
