@@ -19,6 +19,9 @@ from marl_tsc.presets import TRAIN_KEYS, load_preset
 from marl_tsc.tuning import CITY_GRIDS, configurations, tune, without_upstream
 from tests.conftest import ABLATION_CITIES, ROOT, SINGLE
 
+# one xdist worker runs this module, so its module-scoped fixture runs once (make test: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("benchmark")
+
 
 @pytest.fixture(scope="module")
 def tiny_sumocfg(tmp_path_factory):
@@ -228,7 +231,9 @@ def test_the_report_names_the_runs_with_deadlock_rings(benchmark_run, tiny_sumoc
     summary = {r["controller"]: r for r in _csv(benchmark_run / "summary.csv") if r["training_seed"] == ""}
     assert summary["max_pressure"]["released_runs"] == "1" and summary["fixed"]["released_runs"] == "0"
     first["deadlocked"], first["released"] = "0.0", "0.0"
-    write_csv(episodes, rows)
+    write_csv(episodes, rows)  # the shared run as it was: its episodes, and the files made from them
+    assert main([*argv, "--out", str(benchmark_run), "--workers", "1", "--no-progress"]) == 0
+    assert all(r["deadlocked_runs"] == "0" for r in _csv(benchmark_run / "summary.csv"))
 
 
 def test_compare_learners_reads_benchmark_folders(benchmark_run, tmp_path):
@@ -558,3 +563,24 @@ def test_kill_9_in_training_tuning_and_evaluation_then_resume_gives_the_same_sum
     kept = ("dqn", "max_pressure", "fixed")
     expected = [row for row in _csv(benchmark_run / "summary.csv") if row["controller"] in kept]
     assert _csv(out / "summary.csv") == expected, hit
+
+
+def test_each_map_runs_at_its_own_step_and_yellow(tmp_path, tiny_sumocfg):
+    """RESCO's table gives arterial4x4 5-s steps with a 2-s yellow: its training, tuning and
+    evaluation all run so; a map the table does not list (tiny) gets the preset's 10 s / 3 s."""
+    from marl_tsc.protocols import RESCO_TIMING, map_timing
+
+    assert map_timing("resco", "arterial4x4", (10, 3)) == {"delta": 5, "yellow": 2}
+    assert map_timing("resco", "cologne3", (10, 3)) == {"delta": 10, "yellow": 3}
+    assert map_timing("resco", "my_city", (10, 3)) == {"delta": 10, "yellow": 3}  # the default
+    assert set(RESCO_TIMING) >= {"grid4x4", "arterial4x4", "cologne1", "ingolstadt21"}
+    assert {"grid4x4", "arterial4x4"} <= set(RESCO_PUBLISHED)
+    arterial = tmp_path / "arterial4x4.sumocfg"  # the paper intersection under RESCO's map name
+    arterial.write_text(tiny_sumocfg.read_text())
+    jobs, plans, _ = plan_benchmark(
+        load_preset("city"), [str(arterial), str(tiny_sumocfg)], [0], tmp_path, 2, 1
+    )
+    by_net = {j.config.net: j.config.env_options for j in jobs}
+    assert (by_net[str(arterial)]["delta"], by_net[str(arterial)]["yellow"]) == (5, 2)
+    assert (by_net[str(tiny_sumocfg)]["delta"], by_net[str(tiny_sumocfg)]["yellow"]) == (10, 3)
+    assert [p.env_options for p in plans] == [{"delta": 5, "yellow": 2}, {"delta": 10, "yellow": 3}]

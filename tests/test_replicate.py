@@ -11,6 +11,9 @@ from marl_tsc.metrics import without_profile
 from marl_tsc.presets import load_preset
 from tests.conftest import ABLATION_CITIES
 
+# one xdist worker runs this module, so its module-scoped fixture runs once (make test: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("replicate")
+
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
