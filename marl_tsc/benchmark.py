@@ -3,12 +3,14 @@
     python -m marl_tsc.benchmark --protocol resco --net A.sumocfg [B.sumocfg ...] --seeds 0 1 2 --out DIR
 
 Protocol ``resco`` is RESCO's (Ault & Sharon, NeurIPS 2021; preset ``resco``): decisions every
-10 s with the 3-s yellow inside the step (env timing ``fixed_step``), each scenario's own hour,
+10 s with the 3-s yellow inside the step (env timing ``fixed_step``; each RESCO map at its own
+step and yellow, :data:`marl_tsc.protocols.RESCO_TIMING`: arterial4x4 5 s and 2 s), each scenario's own hour,
 teleports off, a new SUMO seed every training episode, 100 training episodes, and the delay
 metric (time loss + departure delay of every scheduled vehicle, s/veh). For every scenario the
 learner (preset ``--preset``, default ``city``: the recommended learner for real cities; ``resco``
-is RESCO's own setup) trains once per training seed; the baselines (max-pressure, the network's own programs
-``fixed``, ``actuated``, longest-queue-first ``lqf``, ``delay_based``) and the trained models
+is RESCO's own setup) trains once per training seed; the baselines (max-pressure, max-wave, the
+network's own programs ``fixed``, ``actuated``, longest-queue-first ``lqf``, ``delay_based``) and
+the trained models
 (validation-selected on the preset's validation seeds) run on the same evaluation seeds (common
 random numbers). Before that, every baseline is tuned (:mod:`marl_tsc.tuning`, grid
 :data:`marl_tsc.tuning.CITY_GRIDS`) on the validation seeds the learner's models are selected on
@@ -119,7 +121,9 @@ def benchmark(
             f"--preset {learner.path}: protocol {protocol!r} fixes {fixed}; the preset changes {changed}"
         )
     out = output_folder(out)
-    jobs, plans, names = plan_benchmark(learner, nets, seeds, out, runs, episodes, progress, tuple(baselines))
+    jobs, plans, names = plan_benchmark(
+        learner, nets, seeds, out, runs, episodes, progress, tuple(baselines), protocol
+    )
     runs_each = (tuning_runs or max(learner.validation_runs, 1)) if tune_baselines else 0
     tunings = []
     if tune_baselines:
@@ -136,7 +140,7 @@ def benchmark(
                     runs_each,
                     folder,
                     metric=learner.validation_metric,
-                    env_options=learner.env,
+                    env_options={**learner.env, **plan.env_options},
                 )
             )
     started = time.perf_counter()

@@ -9,8 +9,8 @@ from pathlib import Path
 from marl_tsc.env import TrafficSignalEnv
 from marl_tsc.pipeline import EvaluationPlan, ModelJob, training_config
 from marl_tsc.presets import Preset
-from marl_tsc.protocols import BASELINES, LEARNER, REFERENCE
-from marl_tsc.scenario import DEFAULT_PATTERN, is_named
+from marl_tsc.protocols import BASELINES, LEARNER, REFERENCE, map_timing
+from marl_tsc.scenario import DEFAULT_PATTERN, is_named, resolve
 
 
 def _scenario_name(env: TrafficSignalEnv) -> str:
@@ -26,6 +26,7 @@ def plan_benchmark(
     episodes: int | None,
     progress: bool = False,
     baselines: tuple[str, ...] = BASELINES,
+    protocol: str = "resco",
 ) -> tuple[list[ModelJob], list[EvaluationPlan], dict[str, str]]:
     """The models to train and the evaluations to run; every scenario is read (and refused with
     its reason) before anything is simulated. Returns jobs, plans and net -> scenario name.
@@ -35,11 +36,18 @@ def plan_benchmark(
     simulation) train first, ties in the order of ``nets``, each scenario's seeds in the order
     of ``seeds``. So with fewer workers than jobs the trainings that start last are the short
     ones, and fewer cores idle at the end while one long training finishes. Each training is
-    deterministic given its job, so the order changes wall time only."""
-    plans, names, agents, labels_of = [], {}, {}, {}
+    deterministic given its job, so the order changes wall time only.
+
+    Each scenario runs at ``protocol``'s step and yellow for its map (:func:`map_timing`; the
+    preset's own where the protocol's table does not list the map): its training, tuning and
+    evaluation alike (``ModelJob.config.env_options``, ``EvaluationPlan.env_options``)."""
+    plans, names, agents, labels_of, timings = [], {}, {}, {}, {}
+    default = (preset.env.get("delta", 10), preset.env.get("yellow", 3))
     for net in nets:
-        env = TrafficSignalEnv(net=net, **preset.env)
+        timing = map_timing(protocol, resolve(net).name, default)
+        env = TrafficSignalEnv(net=net, **{**preset.env, **timing})
         name = _scenario_name(env)
+        timings[net] = timing
         if name in names.values():
             raise ValueError(f"--net names scenario {name!r} twice")
         names[net], agents[net] = name, len(env.possible_agents)
@@ -50,7 +58,14 @@ def plan_benchmark(
         demands = (DEFAULT_PATTERN,) if is_named(net) else None
         plans.append(
             EvaluationPlan(
-                net, demands, (*labels, *baselines), runs, out / name / "eval", REFERENCE, models=labels
+                net,
+                demands,
+                (*labels, *baselines),
+                runs,
+                out / name / "eval",
+                REFERENCE,
+                models=labels,
+                env_options=timing,
             )
         )
     jobs = []
@@ -65,6 +80,7 @@ def plan_benchmark(
                 seed,
                 folder / "model.pt",
                 episodes=episodes,
+                env_options=timings[net],
                 progress=progress,
                 progress_position=len(jobs),
             )

@@ -13,7 +13,7 @@ from marl_tsc.metrics import GRIDLOCK_QUEUE
 from marl_tsc.pipeline import Study
 from marl_tsc.plots import learning_curves
 from marl_tsc.presets import Preset
-from marl_tsc.protocols import LEARNER, REFERENCE, RESCO_PUBLISHED
+from marl_tsc.protocols import LEARNER, REFERENCE, RESCO_PUBLISHED, map_timing
 from marl_tsc.stats import paired
 from marl_tsc.tables import markdown_table, mean_ci
 
@@ -67,11 +67,12 @@ def report(
         baselines = [r for r in scenario_rows if r["training_seed"] == ""]
         best = min(baselines, key=lambda r: r["delay_eval"])["controller"]
         vs_best = {p["controller"]: p for p in paired(evaluation.rows, ["delay"], best)}
+        timing = map_timing(protocol, name, (preset.env.get("delta", 10), preset.env.get("yellow", 3)))
         lines += [
             "",
             f"## {name}",
             "",
-            f"`{net}`",
+            f"`{net}`: {timing['delta']}-s decision steps with a {timing['yellow']}-s yellow inside",
             "",
             _scenario_table(evaluation, scenario_rows, best, vs_best),
         ]

@@ -135,6 +135,8 @@ class EvaluationPlan:
     seed: int = EVALUATION_SEED
     models: dict[str, str] = field(default_factory=dict, hash=False)
     options: dict[str, dict[str, Any]] = field(default_factory=dict, hash=False)
+    env_options: dict[str, Any] = field(default_factory=dict, hash=False)
+    """This plan's env options over the study's (a protocol's per-map step and yellow)."""
 
 
 @dataclass
@@ -312,7 +314,7 @@ def evaluate_plans(
             workers=workers,
             seed=plan.seed,
             reference=plan.reference,
-            env_options=env_options,
+            env_options={**(env_options or {}), **plan.env_options},
             controller_options=options,
             progress=progress,
             backend=backend,

@@ -451,6 +451,17 @@ class Simulation:
             waits = np.fromiter(map(lane.getWaitingTime, lanes), dtype=np.float64, count=len(lanes))
         return LaneReading(time=self.time(), halting=halting, vehicles=vehicles, waiting=waits)
 
+    def vehicles_near_end(self, metres: float) -> np.ndarray:
+        """Vehicles on every lane of ``config.lanes`` whose front is at most ``metres`` before
+        the lane's end (its stop line, for an incoming lane), halting or moving, shape
+        (len(lanes),), int64: what a detector of that length at the stop line counts."""
+        lane, vehicle = self._api().lane, self._api().vehicle
+        counts = np.zeros(len(self.config.lanes), dtype=np.int64)
+        for i, lane_id in enumerate(self.config.lanes):
+            start = lane.getLength(lane_id) - metres
+            counts[i] = sum(vehicle.getLanePosition(v) >= start for v in lane.getLastStepVehicleIDs(lane_id))
+        return counts
+
     def read_backlog(self, edges: tuple[str, ...]) -> np.ndarray:
         """Vehicles waiting to be inserted onto each of ``edges`` (their departure is delayed:
         no room where they would enter), shape (len(edges),), int64: SUMO's insertion backlog,

@@ -28,12 +28,13 @@ Grid = dict[str, list]
 
 CITY_GRIDS: dict[str, Grid] = {
     "max_pressure": {"weighting": ["link", "movement", "lane"], "upstream": [False, True]},
+    "max_wave": {"range_m": [50.0, 100.0, 200.0], "min_green": [0.0, 10.0], "upstream": [False, True]},
     "lqf": {"upstream": [False, True]},
     "actuated": {"max_gap": [2.0, 3.0, 5.0], "min_green": [5.0, 10.0], "max_green": [30.0, 60.0]},
     "delay_based": {"min_time_loss": [0.5, 1.0, 2.0], "min_green": [5.0, 10.0], "max_green": [30.0, 60.0]},
     "fixed": {},
 }
-"""Per baseline, every option's candidate values on real networks (33 configurations; each
+"""Per baseline, every option's candidate values on real networks (45 configurations; each
 controller's defaults are one of them). ``upstream`` (max-pressure, lqf) needs an env that
 watches upstream lanes; ``fixed`` is each network's own program and has nothing to tune."""
 

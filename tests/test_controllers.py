@@ -243,3 +243,35 @@ def test_split_ring_serves_one_approach_at_a_time(name):
     assert f'state="{by_name["NS_through"]}"' not in text
     with pytest.raises(ControllerError, match="unknown ring 'spiral'"):
         make_controller(name, ring="spiral")
+
+
+def test_max_wave_counts_vehicles_within_its_range_and_the_current_phase_wins_ties(tmp_path, make_env):
+    """Two vehicles stand 10-20 m before the east stop line, two others 130-140 m before the
+    north one (150-m lanes, no other traffic). Within 50 m only the east ones count: the EW phase
+    wins; over the whole lane it is 2 against 2 and the current phase (NS) stays; a minimum green
+    keeps the current phase too."""
+    empty = tmp_path / "none.rou.xml"
+    empty.write_text("<routes/>")
+    env = make_env(net=str(SINGLE / "single.net.xml"), route_files=[str(empty)], horizon=60)
+    _, infos = env.reset(seed=0)
+    api = env.simulation.api
+    api.route.add("ew", ["E-C", "C-W"])
+    api.route.add("ns", ["N-C", "C-S"])
+    for vid, route, position in (("e1", "ew", 140), ("e2", "ew", 130), ("n1", "ns", 10), ("n2", "ns", 20)):
+        api.vehicle.add(vid, route, departLane="1", departPos=str(position), departSpeed="0")
+    env.simulation.step()
+    assert infos["C"]["phase"] == 0  # NS_through
+    phases = [p.name for p in env.phases["C"]]
+    assert phases[:2] == ["NS_through", "EW_through"]
+
+    def choice(**options):
+        controller = make_controller("max_wave", **options)
+        controller.check(env)
+        controller.reset(env, 0)
+        return controller.act({"C": None}, infos)["C"]
+
+    assert choice(range_m=50) == 1  # only the east pair lies within 50 m of its stop line
+    assert choice(range_m=None) == 0  # 2 against 2: the current phase wins the tie
+    assert choice(range_m=50, min_green=30) == 0  # green for 0 s of its 30
+    with pytest.raises(ControllerError, match="range_m must be metres > 0"):
+        make_controller("max_wave", range_m=0)

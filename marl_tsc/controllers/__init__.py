@@ -8,6 +8,7 @@
 | ``actuated``   | gap-based, max-gap 5 s (paper IV-D)                         | SUMO actuated       |
 | ``delay_based``| time-loss-based, minTimeloss 1 s (paper IV-D)               | SUMO delay_based    |
 | ``max_pressure``| Varaiya's max-pressure over each junction's phases         | the env             |
+| ``max_wave``   | the phase serving the most vehicles near the stop line      | the env             |
 | ``lqf``        | longest-queue-first over each junction's phases             | the env             |
 | ``random``     | uniformly random phase                                      | the env             |
 | ``dqn``        | a trained Q-network, greedy (option ``checkpoint``)         | the env             |
@@ -21,7 +22,7 @@ from typing import Any
 from marl_tsc.controllers.base import Controller, ControllerError
 from marl_tsc.controllers.learned import DQNController
 from marl_tsc.controllers.programs import Actuated, DelayBased, FixedTime, GreenWave
-from marl_tsc.controllers.rules import LongestQueueFirst, MaxPressure, RandomController
+from marl_tsc.controllers.rules import LongestQueueFirst, MaxPressure, MaxWave, RandomController
 
 CONTROLLERS: dict[str, type[Controller]] = {
     cls.name: cls
@@ -31,6 +32,7 @@ CONTROLLERS: dict[str, type[Controller]] = {
         Actuated,
         DelayBased,
         MaxPressure,
+        MaxWave,
         LongestQueueFirst,
         RandomController,
         DQNController,

@@ -1,5 +1,6 @@
 """Rule-based controllers that choose among the env's phases under the same rules as the learning
-agent (delta-second decisions, yellow on change): max-pressure, longest-queue-first, random."""
+agent (delta-second decisions, yellow on change): max-pressure, max-wave, longest-queue-first,
+random."""
 
 from __future__ import annotations
 
@@ -130,6 +131,57 @@ class LongestQueueFirst(_PhaseScorer):
 
     def _values(self) -> np.ndarray:
         return self.env.reading.halting.astype(float)
+
+
+class MaxWave(_PhaseScorer):
+    """Max-wave (RESCO's "greedy" baseline): pick the phase whose green serves the most vehicles,
+    halting or approaching, within ``range_m`` metres of the stop line (each incoming lane
+    counted once per phase; ``None``: the whole lane). A phase stays until it has been green
+    ``min_green`` seconds; the current phase wins ties. Same delta and yellow as the learning
+    agent. ``upstream``: see :class:`_PhaseScorer` (the feeding lanes count within the same
+    range of their own end)."""
+
+    name = "max_wave"
+
+    def __init__(self, range_m: float | None = 200.0, min_green: float = 0.0, upstream: bool = False) -> None:
+        super().__init__(upstream)
+        if range_m is not None and (
+            isinstance(range_m, bool) or not isinstance(range_m, (int, float)) or range_m <= 0
+        ):
+            raise ControllerError(
+                f"max_wave: range_m must be metres > 0 or null (whole lane), got {range_m!r}"
+            )
+        if isinstance(min_green, bool) or not isinstance(min_green, (int, float)) or min_green < 0:
+            raise ControllerError(f"max_wave: min_green must be seconds >= 0, got {min_green!r}")
+        self.range_m = None if range_m is None else float(range_m)
+        self.min_green = float(min_green)
+
+    def reset(self, env: Any, seed: int) -> None:
+        super().reset(env, seed)
+        self._green_since: dict[str, tuple[int, float]] = {}
+
+    def _fill(self, row: np.ndarray, green: frozenset[int], junction: Any, position: dict) -> None:
+        for lane in {junction.link_at[index].from_lane for index in green}:
+            row[position[lane]] = 1.0
+
+    def _values(self) -> np.ndarray:
+        if self.range_m is None:
+            return self.env.reading.vehicles.astype(float)
+        return self.env.simulation.vehicles_near_end(self.range_m).astype(float)
+
+    def act(self, observations: dict[str, np.ndarray], infos: dict[str, dict]) -> dict[str, int]:
+        values = self._values()
+        actions = {}
+        for agent in observations:
+            phase, now = infos[agent]["phase"], infos[agent]["time"]
+            if self._green_since.get(agent, (None, 0.0))[0] != phase:
+                self._green_since[agent] = (phase, now)
+            held = now - self._green_since[agent][1]
+            if phase >= 0 and held < self.min_green:
+                actions[agent] = phase  # not yet its minimum green
+            else:
+                actions[agent] = _choose(self._weights[agent] @ values, phase)
+        return actions
 
 
 class RandomController(Controller):
