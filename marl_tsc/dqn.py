@@ -235,6 +235,7 @@ class ReplayBuffer:
         self.steps = np.ones((self.slots, n_agents), dtype=np.float32)
         self.pos = 0
         self.full = False
+        self.added = 0  # decision steps stored since the start; step i lives in slot i % slots
 
     def __len__(self) -> int:
         """Stored transitions (all agents)."""
@@ -251,6 +252,7 @@ class ReplayBuffer:
         self.steps[i] = steps
         self.pos = (self.pos + 1) % self.slots
         self.full = self.full or self.pos == 0
+        self.added += 1
 
     def sample(
         self, batch_size: int, rng: np.random.Generator, per_agent: bool = False
@@ -277,20 +279,49 @@ class ReplayBuffer:
     ARRAYS = ("obs", "next_obs", "actions", "rewards", "terminated", "next_mask", "steps")
 
     def state_dict(self) -> dict[str, Any]:
-        """A snapshot: copies of the arrays as CPU tensors, and ``pos`` and ``full``. Tensors
-        because ``torch.save`` writes a tensor's bytes as they are but pickles a numpy array:
-        an ingolstadt7 checkpoint of preset ``resco_city`` (80 MB, its memory full) saves in
-        0.25 s instead of 0.75 s and loads in 0.07 s instead of 0.33 s
-        (``experiments/checkpoint_speed.py``; BENCHMARKS.md, "Checkpoints of a large replay
-        memory")."""
+        """A snapshot of the whole memory: copies of the arrays as CPU tensors (``torch.save``
+        writes a tensor's bytes as they are but pickles a numpy array, 3x slower), and the
+        :meth:`position`. Training checkpoints write :meth:`segment` s instead
+        (:mod:`marl_tsc.replay_store`)."""
         arrays = {k: torch.from_numpy(getattr(self, k).copy()) for k in self.ARRAYS}
-        return {**arrays, "pos": self.pos, "full": self.full}
+        return {**arrays, **self.position()}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict`'s snapshot; numpy arrays (checkpoints written before the
-        tensors) load as well."""
+        tensors) load as well, and a snapshot without ``added`` counts the fewest steps that fill it so."""
         for key, value in state.items():
-            setattr(self, key, value.numpy() if isinstance(value, torch.Tensor) else value)
+            if key in self.ARRAYS or key in ("pos", "full", "added"):
+                setattr(self, key, value.numpy() if isinstance(value, torch.Tensor) else value)
+        if "added" not in state:  # the fewest steps that leave the ring as it is
+            self.added = self.pos + (self.slots if self.full else 0)
+
+    def position(self) -> dict[str, Any]:
+        """Where the ring stands, without its arrays: ``pos``, ``full``, ``added``, ``slots``."""
+        return {"pos": self.pos, "full": self.full, "added": self.added, "slots": self.slots}
+
+    def steps_since(self, added: int) -> tuple[int, int]:
+        """The decision steps ``[first, end)`` stored since the buffer held ``added`` of them and
+        still in it: at most ``slots``, the oldest overwritten ones left out."""
+        return max(added, self.added - self.slots), self.added
+
+    def segment(self, first: int, end: int) -> dict[str, torch.Tensor]:
+        """Copies of decision steps ``[first, end)`` (slots ``i % slots``, oldest first) as CPU
+        tensors shaped (end - first, n_agents, ...); keys :attr:`ARRAYS`."""
+        if not self.added - self.slots <= first <= end <= self.added:
+            raise ValueError(f"steps [{first}, {end}) are not all in the buffer (it holds "
+                             f"[{max(0, self.added - self.slots)}, {self.added}))")  # fmt: skip
+        index = np.arange(first, end) % self.slots
+        return {k: torch.from_numpy(getattr(self, k)[index]) for k in self.ARRAYS}
+
+    def put_segment(self, first: int, arrays: dict[str, Any]) -> None:
+        """Write decision steps ``first, first + 1, ...`` back into their slots (a
+        :meth:`segment`, from a checkpoint's replay folder); ``pos``, ``full`` and ``added`` are
+        the caller's (:meth:`load_state_dict` of a :meth:`position`)."""
+        count = len(arrays["actions"])
+        index = np.arange(first, first + count) % self.slots
+        for k in self.ARRAYS:
+            value = arrays[k]
+            getattr(self, k)[index] = value.numpy() if isinstance(value, torch.Tensor) else value
 
 
 # -- exploration and learning-rate schedules ----------------------------------------------------

@@ -11,8 +11,10 @@ Checkpoint format (a ``torch.save`` dict, written atomically with fsync by
 | key          | what                                                                    |
 |--------------|-------------------------------------------------------------------------|
 | ``q``, ``target``, ``optimizer`` | state dicts of the networks and the optimiser       |
-| ``buffer``   | the replay buffer's arrays (tensors; older checkpoints' numpy arrays     |
-|              | load too) and position                                                  |
+| ``buffer``   | the replay ring's position (``pos``, ``full``, ``added``, ``slots``),    |
+|              | ``replay``: the folder of its segments beside the checkpoint, and       |
+|              | ``segments``: those it needs, oldest first (:mod:`marl_tsc.replay_store`);|
+|              | older checkpoints hold the arrays inline, and load too                  |
 | ``rng``, ``python_rng``, ``torch_rng`` | generator states (a resumed run continues bit for bit) |
 | ``counters`` | :data:`COUNTERS`                                                        |
 | ``log``      | one row per finished training episode                                   |
@@ -20,11 +22,16 @@ Checkpoint format (a ``torch.save`` dict, written atomically with fsync by
 | ``shape``    | ``obs_dim``, ``n_actions``, ``n_agents``                                |
 | ``snapshots`` | the Q-network state dicts of the last validated models, as            |
 |              | ``(episode, state dict)``, when the training builds a snapshot ensemble  |
-| ``ensemble`` | only in an ensemble's checkpoint (``save_checkpoint(ensemble=...)``):   |
+| ``ensemble`` | only in an ensemble's checkpoint (``save_model(ensemble=...)``):   |
 |              | its members' Q-network state dicts; the model is their mean             |
 |              | (:func:`q_network`)                                                     |
 | ``extra``    | ``train``: the training run (scenario, seed, env options as given);      |
 |              | ``env``: the values of :data:`MODEL_OPTIONS` the model was trained with  |
+
+A training writes its whole state to ``model.pt`` after every episode, with the replay memory as
+one new segment (the episode's steps) rather than all of it; the models it keeps besides
+(``model.best.pt``, ``model.ep0020.pt``) are written by :func:`save_model` with only the
+:data:`MODEL_FIELDS`.
 
 A model acts on the observations, actions and decision interval it was trained with, so whoever
 loads one builds the env from ``extra["env"]`` (:func:`trained_env_options`).
@@ -56,6 +63,13 @@ from marl_tsc.dqn import (
     select_actions,
 )
 from marl_tsc.files import atomic_write
+from marl_tsc.replay_store import (
+    live_segments,
+    read_segment,
+    remove_unlisted,
+    replay_folder_name,
+    write_segment,
+)
 
 MODEL_OPTIONS = ("observation", "reward", "delta", "yellow", "phases", "timing", "upstream", "junction_id")
 """Env options a trained model depends on: what it sees, what it was rewarded for, how long its
@@ -110,6 +124,9 @@ class Learner:
         self.best_episode = 0  # episodes trained when that model was saved
         self.log: list[dict] = []
         self.snapshots: list[tuple[int, dict[str, torch.Tensor]]] = []  # (episode, Q state dict)
+        # per replay folder: (buffer steps stored when its last checkpoint was written, the
+        # segments that checkpoint lists), so that the next one adds only the new steps
+        self.replay_saved: dict[Path, tuple[int, list[str]]] = {}
 
     @property
     def shape(self) -> dict[str, int]:
@@ -121,11 +138,13 @@ class Learner:
         return select_actions(self.q, obs, mask, eps, self.rng, self.config.obs_scale)
 
     def state_dict(self) -> dict[str, Any]:
+        """Everything but the replay memory's arrays: ``buffer`` holds the ring's position
+        alone (:func:`save_checkpoint` adds where its segments are)."""
         return {
             "q": self.q.state_dict(),
             "target": self.target.state_dict(),
             "optimizer": self.optimizer.state_dict(),
-            "buffer": self.buffer.state_dict(),
+            "buffer": self.buffer.position(),
             "rng": self.rng.bit_generator.state,
             "python_rng": random.getstate(),
             "torch_rng": torch.get_rng_state(),
@@ -137,10 +156,19 @@ class Learner:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore a checkpoint read by :func:`load_checkpoint`, its replay memory from the
+        segments it lists (or from its inline arrays, as older checkpoints hold it)."""
         self.q.load_state_dict(state["q"])
         self.target.load_state_dict(state["target"])
         self.optimizer.load_state_dict(state["optimizer"])
-        self.buffer.load_state_dict(state["buffer"])
+        buffer = state["buffer"]
+        self.buffer.load_state_dict(buffer)
+        if "segments" in buffer:
+            folder = Path(buffer["folder"])
+            for name in buffer["segments"]:
+                first, arrays = read_segment(folder, name)
+                self.buffer.put_segment(first, arrays)
+            self.replay_saved = {folder: (self.buffer.added, list(buffer["segments"]))}
         self.rng.bit_generator.state = state["rng"]
         random.setstate(state["python_rng"])
         torch.set_rng_state(state["torch_rng"])
@@ -157,32 +185,62 @@ def previous_checkpoint(checkpoint: Path) -> Path:
 
 
 def save_checkpoint(
-    learner: Learner,
-    path: Path,
-    extra: dict | None = None,
-    keep_previous: bool = False,
-    ensemble: list[dict[str, torch.Tensor]] | None = None,
+    learner: Learner, path: Path, extra: dict | None = None, keep_previous: bool = False
 ) -> Path:
     """Write the learner's whole state to ``path`` (temp file, fsync, rename; a failure leaves
-    no temp file). ``keep_previous``: the checkpoint it replaces becomes
-    :func:`previous_checkpoint`, the fallback of :func:`load_resumable`. ``ensemble``: the
-    Q-network state dicts whose mean is the model (a snapshot ensemble, key ``ensemble``);
-    ``q`` stays the learner's own."""
+    no temp file), its replay memory as one new segment in the folder
+    :func:`~marl_tsc.replay_store.replay_folder_name` beside it: the decision steps stored since
+    the learner's last checkpoint there. ``keep_previous``: the checkpoint it replaces becomes
+    :func:`previous_checkpoint`, the fallback of :func:`load_resumable`, and keeps its
+    segments; segments neither lists are removed once ``path`` is on disk."""
     path = Path(path)
+    folder = path.parent / replay_folder_name(path)
+    buffer = learner.buffer
+    saved, listed = learner.replay_saved.get(folder, (0, []))
+    first, end = buffer.steps_since(saved)
+    segments = list(listed)
+    if end > first:
+        name = write_segment(folder, first, end, buffer.segment(first, end))
+        segments = [*(n for n in listed if n != name), name]
+    segments = live_segments(segments, buffer.added, buffer.slots)
     state = {**learner.state_dict(), "extra": extra or {}}
-    if ensemble is not None:
-        state["ensemble"] = list(ensemble)
+    state["buffer"] = {**state["buffer"], "replay": folder.name, "segments": segments}
 
     def write(tmp: Path) -> None:
         torch.save(state, tmp)
         if keep_previous and path.exists():
             os.replace(path, previous_checkpoint(path))
 
-    return atomic_write(path, write)
+    atomic_write(path, write)
+    remove_unlisted(folder, {*segments, *(listed if keep_previous else ())})
+    learner.replay_saved[folder] = (buffer.added, segments)
+    return path
 
 
 MODEL_FIELDS = ("q", "config", "shape", "counters", "extra")
 """The checkpoint keys a model needs to act and be identified; the rest is the training's."""
+
+
+def save_model(
+    learner: Learner,
+    path: Path,
+    extra: dict | None = None,
+    ensemble: list[dict[str, torch.Tensor]] | None = None,
+) -> Path:
+    """Write the learner's model alone to ``path`` (its :data:`MODEL_FIELDS`: kilobytes, not the
+    replay memory and optimiser of :func:`save_checkpoint`), atomically. ``ensemble``: the
+    Q-network state dicts whose mean is the model (a snapshot ensemble, key ``ensemble``);
+    ``q`` stays the learner's own."""
+    state = {
+        "q": learner.q.state_dict(),
+        "config": asdict(learner.config),
+        "shape": learner.shape,
+        "counters": {k: getattr(learner, k) for k in COUNTERS},
+        "extra": extra or {},
+    }
+    if ensemble is not None:
+        state["ensemble"] = list(ensemble)
+    return save_state(state, path)
 
 
 def model_state(state: dict[str, Any], **fields: Any) -> dict[str, Any]:
@@ -299,6 +357,13 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
         raise ValueError(f"{path} is not a marl_tsc checkpoint ({why}: {type(err).__name__})") from err
     if not isinstance(state, dict) or "q" not in state or "shape" not in state:
         raise ValueError(f"{path} is not a marl_tsc checkpoint (no Q-network weights)")
+    buffer = state.get("buffer")
+    if isinstance(buffer, dict) and "segments" in buffer:  # where its replay memory is, from here
+        folder = path.parent / buffer["replay"]
+        missing = [name for name in buffer["segments"] if not (folder / name).is_file()]
+        if missing:
+            raise ValueError(f"{path} needs replay segments that are not in {folder}: {', '.join(missing)}")
+        buffer["folder"] = str(folder)
     return state
 
 

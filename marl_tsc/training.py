@@ -35,6 +35,7 @@ from marl_tsc.learner import (
     load_resumable,
     q_network,
     save_checkpoint,
+    save_model,
     validated_checkpoint,
 )
 from marl_tsc.rollouts import make_envs
@@ -185,9 +186,9 @@ def train(
             if row[column] < learner.best_validation:
                 learner.best_validation, learner.best_episode = row[column], learner.episode
                 if config.checkpoint is not None:
-                    save_checkpoint(learner, best_checkpoint(config.checkpoint), extra)
+                    save_model(learner, best_checkpoint(config.checkpoint), extra)
             if config.keep_validated and config.checkpoint is not None:
-                save_checkpoint(learner, validated_checkpoint(config.checkpoint, learner.episode), extra)
+                save_model(learner, validated_checkpoint(config.checkpoint, learner.episode), extra)
             if config.ensemble >= 2:
                 snapshot = (learner.episode, copy.deepcopy(learner.q.state_dict()))
                 learner.snapshots = [*learner.snapshots, snapshot][-config.ensemble :]
@@ -238,7 +239,7 @@ def _validate_ensemble(
     if score < learner.best_validation:
         learner.best_validation, learner.best_episode = score, learner.episode
         if config.checkpoint is not None:
-            save_checkpoint(learner, best_checkpoint(config.checkpoint), extra, ensemble=members)
+            save_model(learner, best_checkpoint(config.checkpoint), extra, ensemble=members)
     return score
 
 

@@ -103,10 +103,13 @@ def test_training_speed_runs_tiny(tmp_path):
     assert len(shares) == 3 and all(0 < share < 1 for share in shares), shares  # measured in actors too
 
 
-def test_checkpoint_speed_runs_tiny():
-    stdout = _run("-m", "experiments.checkpoint_speed", "--obs-dim", "5", "--agents", "2", "--buffer", "64")
-    rows = [line for line in stdout.splitlines() if line.startswith(("| tensors |", "| numpy |"))]
-    assert len(rows) == 2, stdout  # both formats written, read back and found to hold the same memory
+def test_checkpoint_bytes_runs_tiny():
+    argv = ["--obs-dim", "20", "--agents", "2", "--buffer", "4000", "--steps", "50", "--episodes", "4"]
+    stdout = _run("-m", "experiments.checkpoint_bytes", *argv)
+    rows = {line.split("|")[1].strip(): line.split("|")[2:-1] for line in stdout.splitlines()
+            if line.startswith(("| inline |", "| segments |"))}  # fmt: skip
+    assert set(rows) == {"inline", "segments"}, stdout  # both restored the same memory
+    assert float(rows["segments"][0]) < float(rows["inline"][0]), stdout  # fewer bytes written
 
 
 def test_seed_sweep_and_preset_comparison_run_tiny(tmp_path):

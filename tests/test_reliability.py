@@ -271,10 +271,12 @@ def test_a_full_disk_names_the_file_and_the_cause_and_leaves_nothing_half_writte
     assert _run(out, "--net", "single") == 2
     err = capsys.readouterr().err
     assert re.search(
-        rf"cannot write {re.escape(str(out))}/model[.a-z]*pt: no space left on the device; 0 bytes free", err
-    )
+        rf"cannot write {re.escape(str(out))}/model[.a-z]*(/[0-9-]+\.)?pt: "
+        "no space left on the device; 0 bytes free",
+        err,
+    )  # the first write: a checkpoint's replay segment, or a model
     assert "inline_container" not in err and "Traceback" not in err
-    assert not [p.name for p in out.iterdir() if p.name.endswith(".tmp") or p.suffix == ".pt"]
+    assert not [p.name for p in out.rglob("*") if p.name.endswith(".tmp") or p.suffix == ".pt"]
 
 
 def test_a_file_system_error_names_the_path_and_the_cause(tmp_path):
