@@ -19,8 +19,9 @@ from marl_tsc.presets import TRAIN_KEYS, load_preset
 from marl_tsc.tuning import CITY_GRIDS, configurations, tune, without_upstream
 from tests.conftest import ABLATION_CITIES, ROOT, SINGLE
 
-# one xdist worker runs this module, so its module-scoped fixture runs once (make test: --dist loadgroup)
-pytestmark = pytest.mark.xdist_group("benchmark")
+# the tests that read the module-scoped benchmark_run share one xdist worker, so that it runs once
+# (make test: --dist loadgroup); the others go to whichever worker is free
+SHARED = pytest.mark.xdist_group("benchmark_run")
 
 
 @pytest.fixture(scope="module")
@@ -55,6 +56,7 @@ def test_the_protocol_preset_is_resco():
     assert "horizon" not in env, "each scenario's own window"
 
 
+@SHARED
 def test_summary_has_every_controller_and_training_seed(benchmark_run):
     rows = _csv(benchmark_run / "summary.csv")
     assert tuple(rows[0]) == SUMMARY_COLUMNS
@@ -79,6 +81,7 @@ def test_summary_has_every_controller_and_training_seed(benchmark_run):
     assert len({r["delay_eval"] for r in rows}) > 3, "controllers differ"
 
 
+@SHARED
 def test_baselines_are_tuned_on_validation_seeds_and_run_with_what_was_selected(benchmark_run):
     folder = benchmark_run / "tiny" / "tuning"
     tuned = json.loads((folder / "tuned.json").read_text())
@@ -117,6 +120,7 @@ def test_no_tune_runs_the_defaults(tiny_sumocfg, tmp_path):
     assert "learner preset `resco_city` (extends `resco_unblock_id`, `resco_unblock`, `resco`)" in report
 
 
+@SHARED
 def test_report_and_curves(benchmark_run):
     report = (benchmark_run / "report.md").read_text()
     assert "## tiny" in report and "paired vs max_pressure" in report
@@ -154,6 +158,7 @@ def test_the_plan_trains_every_seed_and_runs_the_chosen_baselines(tiny_sumocfg, 
     }
 
 
+@SHARED
 def test_a_second_call_resumes_without_rework(benchmark_run, tiny_sumocfg, capsys):
     before = (benchmark_run / "summary.csv").read_text()
     model = benchmark_run / "tiny" / "models" / "s0" / "model.pt"
@@ -189,6 +194,7 @@ def test_bad_arguments_are_named(argv, message, tiny_sumocfg, tmp_path, capsys):
     assert not (tmp_path / "out" / "summary.csv").exists()
 
 
+@SHARED
 def test_the_report_sets_published_numbers_and_the_programs_calibration_beside_ours(
     benchmark_run, tiny_sumocfg, monkeypatch
 ):
@@ -205,6 +211,7 @@ def test_the_report_sets_published_numbers_and_the_programs_calibration_beside_o
     assert "against RESCO's FIXED (its fixed-time baseline) 2.0" in report
 
 
+@SHARED
 def test_the_report_names_the_runs_with_deadlock_rings(benchmark_run, tiny_sumocfg):
     report = (benchmark_run / "report.md").read_text()
     assert "Deadlock rings" not in report  # the tiny intersection has none
@@ -236,6 +243,7 @@ def test_the_report_names_the_runs_with_deadlock_rings(benchmark_run, tiny_sumoc
     assert all(r["deadlocked_runs"] == "0" for r in _csv(benchmark_run / "summary.csv"))
 
 
+@SHARED
 def test_compare_learners_reads_benchmark_folders(benchmark_run, tmp_path):
     script = ROOT / "experiments" / "compare_learners.py"
     out = tmp_path / "compare.md"
@@ -525,6 +533,7 @@ def _rows_in(path) -> int:
         return 0
 
 
+@SHARED
 def test_kill_9_in_training_tuning_and_evaluation_then_resume_gives_the_same_summary(
     benchmark_run, tiny_sumocfg, tmp_path
 ):

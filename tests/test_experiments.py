@@ -4,6 +4,7 @@ only that they run and write their tables is checked here)."""
 from __future__ import annotations
 
 import csv
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -112,7 +113,20 @@ def test_checkpoint_bytes_runs_tiny():
     assert float(rows["segments"][0]) < float(rows["inline"][0]), stdout  # fewer bytes written
 
 
-def test_seed_sweep_and_preset_comparison_run_tiny(tmp_path):
+@pytest.fixture(scope="module")
+def replication(tmp_path_factory) -> Path:
+    """One quick replication of training seed 0, for the studies that read one."""
+    from marl_tsc import replicate
+
+    out = tmp_path_factory.mktemp("replication")
+    assert (
+        replicate.main(["--quick", "--seeds", "0", "--out", str(out), "--no-progress", "--workers", "1"]) == 0
+    )
+    return out
+
+
+@pytest.mark.xdist_group("experiments_replication")  # one worker: the fixture runs once
+def test_seed_sweep_and_preset_comparison_run_tiny(tmp_path, replication):
     for preset in ("paper", "robust"):
         config = tmp_path / f"{preset}.toml"
         config.write_text(
@@ -126,7 +140,7 @@ def test_seed_sweep_and_preset_comparison_run_tiny(tmp_path):
             "--out",
             str(tmp_path / preset),
             "--workers",
-            "2",
+            "1",
             "--no-progress",
         )
         assert (tmp_path / preset / "over_seeds.csv").exists()
@@ -142,9 +156,11 @@ def test_seed_sweep_and_preset_comparison_run_tiny(tmp_path):
     from marl_tsc import replicate
 
     out = tmp_path / "replication"
+    shutil.copytree(replication, out)  # the same replication: it resumes, and adds the comparison
     compare = ["--compare", str(tmp_path / "paper"), str(tmp_path / "robust")]
-    args = ["--quick", "--seeds", "0", "--out", str(out), "--no-progress", "--workers", "2", *compare]
+    args = ["--quick", "--seeds", "0", "--out", str(out), "--no-progress", "--workers", "1", *compare]
     assert replicate.main(args) == 0
+    assert (out / "eval" / "episodes.csv").read_text() == (replication / "eval" / "episodes.csv").read_text()
     report = (out / "report.md").read_text()
     assert "Ours: mean over 2 runs, 95% CI half-widths in brackets" in report  # one training seed
     assert "## Presets side by side, over training seeds" in report
@@ -170,17 +186,15 @@ def test_every_committed_sweep_and_preset_loads():
     )
 
 
-def test_baseline_tuning_and_the_tuned_comparison_run_tiny(tmp_path):
-    from marl_tsc import replicate
-
-    assert replicate.main(["--quick", "--seeds", "0", "--out", str(tmp_path / "rep"), "--no-progress"]) == 0
+@pytest.mark.xdist_group("experiments_replication")
+def test_baseline_tuning_and_the_tuned_comparison_run_tiny(tmp_path, replication):
     stdout = _run(
         "-m", "experiments.tune_baselines", "--out", str(tmp_path / "tune"), "--runs", "1",
         "--patterns", "P1", "--only", "max_pressure", "lqf",
     )  # fmt: skip
     assert "| P1 | max_pressure |" in stdout and (tmp_path / "tune" / "tuned.json").exists()
     stdout = _run(
-        "-m", "experiments.tuned_comparison", "--replication", str(tmp_path / "rep"), "--tuned",
+        "-m", "experiments.tuned_comparison", "--replication", str(replication), "--tuned",
         str(tmp_path / "tune" / "tuned.json"), "--runs", "1", "--out", str(tmp_path / "cmp"),
     )  # fmt: skip
     assert "| P1 | max_pressure_tuned | waiting_time | " in stdout

@@ -107,10 +107,14 @@ def test_bad_presets_are_named(tmp_path):
 
 
 def test_quick_replication_on_ray_equals_the_local_pool(quick, ray_instance, tmp_path):
-    assert rep.main(["--quick", "--out", str(tmp_path), "--no-progress", "--backend", "ray"]) == 0
-    assert _episodes(tmp_path / "eval" / "episodes.csv") == _episodes(quick / "eval" / "episodes.csv")
-    ours, theirs = (json.loads((p / "results.json").read_text())["table4"] for p in (tmp_path, quick))
-    assert ours == theirs
+    """Training seed 1 alone on Ray: its models and the benchmarks give the local pool's rows."""
+    argv = ["--quick", "--seeds", "1", "--out", str(tmp_path), "--no-progress", "--backend", "ray"]
+    assert rep.main(argv) == 0
+    ray = _episodes(tmp_path / "eval" / "episodes.csv")
+    local = [row for row in _episodes(quick / "eval" / "episodes.csv") if not row[0].endswith("_s0")]
+    assert ray == local and any(row[0] == "dqn_P2_s1" for row in ray)
+    ours, theirs = (json.loads((p / "results.json").read_text())["table4_by_seed"] for p in (tmp_path, quick))
+    assert ours == [row for row in theirs if row["seed"] == 1]
 
 
 def test_the_study_reports_its_time_inside_sumo(quick):
