@@ -36,6 +36,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
+from marl_tsc.signals import keep_handlers
+
 BACKENDS = ("local", "ray")
 RAY_INSTALL_HINT = "Ray is not installed: pip install 'marl_tsc[ray]' (or pip install ray)"
 CONNECT_TIMEOUT_S = 5.0
@@ -220,6 +222,7 @@ def init_ray(address: str | None = None, workers: int | None = None) -> Any:
     address = address or os.environ.get("RAY_ADDRESS") or None
     if address is None:
         ray.init(num_cpus=workers or default_workers(), include_dashboard=False, log_to_driver=False)
+        keep_handlers()  # ray.init replaced the command's SIGTERM handler
         return ray
     if address != "auto":
         check_reachable(address)
@@ -227,6 +230,7 @@ def init_ray(address: str | None = None, workers: int | None = None) -> Any:
         ray.init(address=address, log_to_driver=False)
     except (ConnectionError, RuntimeError, ValueError) as err:
         raise ExecutorError(f"cannot join the Ray cluster at {address!r}: {err}") from err
+    keep_handlers()
     return ray
 
 

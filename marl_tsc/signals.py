@@ -6,7 +6,10 @@ episode in a fresh simulator, a rollout actor) carry no such watch and ran to th
 episode. :func:`stop_on_signals` makes the three signals kill the command's whole tree of
 descendants at once (SIGKILL: every result file is written atomically, so no file is left
 half-written), then exit with status 128 + the signal's number. What finished is on disk, and
-the same command resumes from it, as after any interruption.
+the same command resumes from it, as after any interruption. On a Ray cluster the command
+joined, its tasks run outside the tree: Ray ends them when their driver, the command, has
+ended (tested). ``ray.init`` installs a SIGTERM handler of its own, so :mod:`marl_tsc.executor`
+installs these again after it (:func:`keep_handlers`).
 
 Linux only (the tree is read from ``/proc``); elsewhere the signals keep their defaults.
 """
@@ -57,13 +60,25 @@ def _stop(signum: int, frame: object) -> None:
     os._exit(128 + signum)
 
 
+_installed = False
+
+
 def stop_on_signals() -> None:
     """Install the handler of the module docstring for SIGTERM, SIGHUP and SIGINT (in the main
     thread of a command line; nothing on a system without ``/proc``)."""
+    global _installed
     if not Path("/proc/self/stat").is_file():
         return
     for name in STOP_SIGNALS:
         signal.signal(getattr(signal, name), _stop)
+    _installed = True
+
+
+def keep_handlers() -> None:
+    """Install the handlers again where :func:`stop_on_signals` had: a library that sets its own
+    (``ray.init`` sets a SIGTERM handler that exits at once) must not replace them."""
+    if _installed:
+        stop_on_signals()
 
 
 def as_command(main: Callable[[], int]) -> int:

@@ -3,6 +3,7 @@ work, interrupted files recover (docs/reliability.md lists every trial)."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import os
 import re
@@ -20,6 +21,7 @@ from marl_tsc.dqn import DQNConfig
 from marl_tsc.files import atomic_write
 from marl_tsc.learner import previous_checkpoint
 from marl_tsc.training import TrainConfig, check_identity, train
+from tests.conftest import ROOT
 
 TINY = ["--runs", "1", "--horizon", "60", "--workers", "1", "--no-progress"]
 
@@ -363,3 +365,62 @@ def test_a_signal_stops_every_worker_and_the_run_resumes_exactly(tmp_path, stop)
             return sorted(tuple(r[k] for k in keep) for r in csv.DictReader(handle))
 
     assert rows(tmp_path / "X") == rows(tmp_path / "straight")
+
+
+RAY_CLUSTER = """
+import time
+import ray
+ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+print(ray.get_runtime_context().gcs_address, flush=True)
+time.sleep(600)
+"""
+
+RAY_DRIVER = """
+import sys, time
+from pathlib import Path
+from marl_tsc.executor import RayPool
+from marl_tsc.signals import stop_on_signals
+
+def beat(path):
+    while True:
+        Path(path).write_text(str(time.time()))
+        time.sleep(0.2)
+
+stop_on_signals()
+for outcome in RayPool(address=sys.argv[1]).run(beat, [sys.argv[2]]):
+    pass
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="reads the process tree from /proc")
+def test_sigterm_cancels_the_commands_tasks_on_a_ray_cluster_it_joined(tmp_path):
+    """A cluster the command joined runs its tasks outside the command's process tree: the
+    command still stops with its own handler (before, ray.init's replaced it: exit status 1, no
+    message), and Ray ends the tasks of the driver that ended."""
+    import signal
+    import time
+
+    pytest.importorskip("ray")
+    from marl_tsc.signals import descendants
+
+    cluster = subprocess.Popen([sys.executable, "-c", RAY_CLUSTER], stdout=subprocess.PIPE, text=True)
+    try:
+        address = cluster.stdout.readline().strip()
+        assert address, "the Ray cluster did not start"
+        beat = tmp_path / "beat"
+        driver = subprocess.Popen([sys.executable, "-c", RAY_DRIVER, address, str(beat)], cwd=ROOT)
+        deadline = time.monotonic() + 120
+        while not beat.exists():
+            assert time.monotonic() < deadline and driver.poll() is None, "the task never started"
+            time.sleep(0.2)
+        driver.send_signal(signal.SIGTERM)
+        assert driver.wait(timeout=60) == 128 + signal.SIGTERM  # marl_tsc's handler, not Ray's
+        time.sleep(2)
+        last = beat.read_text()
+        time.sleep(2)
+        assert beat.read_text() == last  # the task no longer runs on the cluster
+    finally:
+        for pid in [*descendants(cluster.pid), cluster.pid]:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
+        cluster.wait()
