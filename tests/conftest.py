@@ -21,6 +21,35 @@ ABLATION_CITIES = ROOT / "experiments" / "ablation_cities"
 """The city ablation's presets, the lineage of preset ``city`` among them (they run by path)."""
 
 
+SLOW_FIRST = (
+    "tests/test_benchmark.py::test_summary_has_every_controller",  # group benchmark_run, ~3 min
+    "tests/test_experiments.py::test_seed_sweep",  # group experiments_replication, ~2 min
+    "tests/test_replicate.py",  # group replicate, ~1.5 min
+    "tests/test_benchmark.py::test_the_benchmark_on_ray",
+    "tests/test_reliability.py::test_a_signal_stops_every_worker",
+    "tests/test_reliability.py::test_sigterm_cancels_the_commands_tasks_on_a_ray_cluster",
+    "tests/test_benchmark.py::test_the_tuning_runs_in_the_trainings_pool",
+    "tests/test_docs.py::test_quick_block_runs[docs/experiments.md#0]",
+    "tests/test_rollouts.py::test_a_city_training_repeats_itself",
+    "tests/test_docs.py::test_quick_block_runs[docs/interop.md#4]",
+    "tests/test_docs.py::test_quick_block_runs[docs/getting-started.md#2]",
+)
+"""The longest tests and xdist groups (as measured under ``make test``), run first."""
+
+
+def pytest_collection_modifyitems(config, items):
+    """Start the longest tests and groups first, so that under pytest-xdist (``make test``) none
+    of them starts last while the other cores run out of work; the rest keep their order. Every
+    worker collects the same order, as xdist requires."""
+
+    def rank(item) -> int:
+        return next(
+            (i for i, prefix in enumerate(SLOW_FIRST) if item.nodeid.startswith(prefix)), len(SLOW_FIRST)
+        )
+
+    items.sort(key=rank)
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _sb3_logs_in_pytests_folder(tmp_path_factory):
     """SB3's ``learn`` makes a log folder, by default ``$TMPDIR/SB3-<date>``, one per call, left

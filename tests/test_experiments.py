@@ -113,6 +113,16 @@ def test_checkpoint_bytes_runs_tiny():
     assert float(rows["segments"][0]) < float(rows["inline"][0]), stdout  # fewer bytes written
 
 
+def test_bytes_written_counts_what_the_command_and_its_children_write(tmp_path):
+    target = tmp_path / "two_megabytes"
+    write = f"open({str(target)!r}, 'wb').write(bytes(2_000_000))"
+    child = f"import subprocess, sys; subprocess.run([sys.executable, '-c', {write!r}])"
+    stdout = _run("-m", "experiments.bytes_written", "--", sys.executable, "-c", child)
+    wchar = float(stdout.split("wchar ")[1].split(" GB")[0])
+    assert target.stat().st_size == 2_000_000 and 0.002 <= wchar < 0.01, stdout  # the grandchild's bytes
+    assert "exit status 0" in stdout
+
+
 @pytest.fixture(scope="module")
 def replication(tmp_path_factory) -> Path:
     """One quick replication of training seed 0, for the studies that read one."""
