@@ -593,3 +593,22 @@ def test_each_map_runs_at_its_own_step_and_yellow(tmp_path, tiny_sumocfg):
     assert (by_net[str(arterial)]["delta"], by_net[str(arterial)]["yellow"]) == (5, 2)
     assert (by_net[str(tiny_sumocfg)]["delta"], by_net[str(tiny_sumocfg)]["yellow"]) == (10, 3)
     assert [p.env_options for p in plans] == [{"delta": 5, "yellow": 2}, {"delta": 10, "yellow": 3}]
+
+
+@SHARED
+def test_the_scaling_model_replays_the_benchmarks_own_task_times(benchmark_run):
+    from experiments.scaling_model import main as scaling_model
+    from experiments.scaling_model import makespan
+
+    assert makespan([3.0, 2.0, 2.0, 1.0], 2) == 4.0 and makespan([3.0, 2.0], 8) == 3.0
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()) as out:
+        assert scaling_model([str(benchmark_run), "--workers", "1", "2", "64"]) == 0
+    text = out.getvalue()
+    assert text.startswith("2 trainings (longest ")  # two training seeds of the tiny scenario
+    totals = [float(line.split("|")[4]) for line in text.splitlines() if re.match(r"\| \d+ \|", line)]
+    floor = float(text.split("evaluation episode): ")[1].split(" s")[0])
+    assert len(totals) == 3 and totals[0] >= totals[1] >= totals[2] >= floor - 1, text
+    assert "measured: Wall time of this call" in text
