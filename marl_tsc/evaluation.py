@@ -20,7 +20,6 @@ processes (one libsumo simulation each) through :func:`marl_tsc.episode.run_epis
 from __future__ import annotations
 
 import csv
-import io
 import json
 import sys
 import time
@@ -36,6 +35,15 @@ from marl_tsc import scenario as scenarios
 from marl_tsc.controllers import CONTROLLERS, Controller, ControllerError, DQNController, make_controller
 from marl_tsc.env import TrafficSignalEnv
 from marl_tsc.episode import run_episode
+from marl_tsc.evaluation_files import (
+    COLUMNS,
+    KEY,
+    METRICS,
+    PLOT_METRICS,
+    drop_other_models,
+    read_rows,
+    report,
+)
 from marl_tsc.executor import Outcome, make_executor
 from marl_tsc.files import output_folder, write_csv, write_json, write_text
 from marl_tsc.isolation import in_fresh_simulator
@@ -43,25 +51,7 @@ from marl_tsc.locks import releasing
 from marl_tsc.plots import box_plots
 from marl_tsc.seeds import EVALUATION_BASE, validation_seed
 from marl_tsc.stats import paired, summarize
-from marl_tsc.tables import markdown_table, summary_table
 
-METRICS = (
-    "avg_queue",
-    "avg_wait",
-    "time_loss",
-    "delay",
-    "travel_time",
-    "waiting_time",
-    "throughput",
-    "final_queue",
-    "teleports",
-    "collisions",
-    "deadlocked",
-    "released",
-)
-PLOT_METRICS = ("avg_queue", "avg_wait", "time_loss", "delay")
-KEY = ("controller", "demand", "run", "seed", "model")
-COLUMNS = (*KEY, *METRICS, "wall_s", "sumo_s")  # sumo_s: wall seconds inside SUMO's step (profile)
 EVALUATION_SEED = EVALUATION_BASE  # run r uses EVALUATION_SEED + r (marl_tsc.seeds)
 
 
@@ -209,41 +199,6 @@ def evaluation_run(
     return TrafficSignalEnv(**task.env_kwargs()), built[controller]
 
 
-def _read_rows(path: Path) -> list[dict]:
-    """Finished rows of an earlier run. A last line without its newline was cut mid-write (a
-    cut number may still parse): it is dropped, said on stderr, and the file rewritten, so the
-    next row starts on a line of its own."""
-    if not path.exists():
-        return []
-    text = path.read_text(encoding="utf-8")
-    cut = 0
-    if text and not text.endswith("\n"):
-        text, cut = text[: text.rfind("\n") + 1], 1
-        print(f"{path}: dropped 1 partly written row (an interrupted write); it runs again", file=sys.stderr)
-    rows = list(csv.DictReader(io.StringIO(text, newline="")))
-    columns = list(COLUMNS)
-    good = []
-    for row in rows:
-        try:
-            good.append(
-                {
-                    **{k: row[k] for k in ("controller", "demand", "model")},
-                    **{k: int(row[k]) for k in ("run", "seed")},
-                    **{k: float(row[k]) for k in (*METRICS, "wall_s")},
-                    "sumo_s": float(row.get("sumo_s") or "nan"),  # rows written before it was kept
-                }
-            )
-        except (KeyError, TypeError, ValueError):
-            continue
-    if len(good) != len(rows):
-        missing = sorted(set(columns) - set(rows[0]) - {"sumo_s"})  # an older version's file
-        why = f"without the column(s) {missing} (an older version)" if missing else "unreadable"
-        print(f"{path}: {len(rows) - len(good)} row(s) {why}; they run again", file=sys.stderr)
-    if cut or len(good) != len(rows) or (rows and list(rows[0]) != columns):
-        write_csv(path, good, columns)
-    return good
-
-
 @dataclass
 class Evaluation:
     """What :func:`evaluate` produced."""
@@ -309,7 +264,7 @@ class EvaluationRun:
         write_json(config_path, config)
         self.episodes = self.out / "episodes.csv"
         models = {t.controller: t.model for t in self.tasks}
-        self.rows = _drop_other_models(self.episodes, _read_rows(self.episodes), models)
+        self.rows = drop_other_models(self.episodes, read_rows(self.episodes), models)
         done = {_row_key(r) for r in self.rows}
         self.todo = [t for t in self.tasks if _task_key(t) not in done]
         self.failures: list[Outcome] = []
@@ -426,15 +381,6 @@ def evaluate(
     return run_evaluation(run, workers=workers, progress=progress, backend=backend, address=address)
 
 
-def _drop_other_models(path: Path, rows: list[dict], models: dict[str, str]) -> list[dict]:
-    """Rows of ``path`` without those of a controller evaluated now with another model (a
-    retrained checkpoint): they are removed from the file too, never scored."""
-    kept = [r for r in rows if r["controller"] not in models or r["model"] == models[r["controller"]]]
-    if len(kept) != len(rows):
-        write_csv(path, kept, COLUMNS)
-    return kept
-
-
 def validate(
     q_network: torch.nn.Module,
     obs_scale: float,
@@ -461,59 +407,3 @@ def _progress(total: int, enabled: bool) -> Any:
     from tqdm import tqdm
 
     return tqdm(total=total, desc="episodes", unit="ep", disable=not enabled or total == 0, file=sys.stderr)
-
-
-def report(
-    summary: list[dict],
-    comparison: list[dict],
-    controllers: Sequence[str],
-    demands: Sequence[str],
-    ran: int,
-    wall_s: float,
-    episode_s: float,
-    failures: list[Outcome],
-    forced: Sequence[str] = (),
-) -> str:
-    """The Markdown report of an evaluation; ``forced``: trained models run on a network other
-    than their own (``--force``), said at the top. ``wall_s`` runs from opening the evaluation to
-    finishing it, so where its episodes shared a pool with other work (the benchmark's tuning
-    beside the trainings) it includes that work's time; ``episode_s``, the episodes' own wall
-    seconds summed over workers, does not."""
-    timing = (
-        f"Episodes run now: {ran} ({episode_s:.1f} s in its episodes, summed over workers); "
-        f"wall time from opening to finishing {wall_s:.1f} s."
-    )
-    parts = ["# Evaluation", "", timing, ""]
-    if forced:
-        parts += [
-            f"Generalisation: {', '.join(forced)} may run on a network they were not trained on (--force).",
-            "",
-        ]
-    for metric in PLOT_METRICS:
-        parts += [f"## {metric}: mean [95% CI]", "", summary_table(summary, controllers, demands, metric), ""]
-        parts += [f"![{metric}](box_{metric}.png)", ""]
-    if comparison:
-        parts += [
-            f"## Paired against {comparison[0]['reference']} (same seeds)",
-            "",
-            "Improvement = 100 x (reference - controller) / reference; positive is better.",
-            "",
-            markdown_table(
-                ["controller", "demand", "metric", "mean diff [95% CI]", "improvement %"],
-                [
-                    [
-                        p["controller"],
-                        p["demand"],
-                        p["metric"],
-                        f"{p['mean_diff']:.2f} [{p['ci95_low']:.2f}, {p['ci95_high']:.2f}]",
-                        f"{p['improvement_pct']:.1f}",
-                    ]
-                    for p in comparison
-                    if p["metric"] in PLOT_METRICS
-                ],
-            ),
-            "",
-        ]
-    if failures:
-        parts += ["## Failed episodes", ""] + [f"- {asdict(f.task)}: {f.error}" for f in failures] + [""]
-    return "\n".join(parts)

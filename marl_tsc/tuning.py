@@ -21,7 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from marl_tsc.evaluation import METRICS, Evaluation, EvaluationRun, run_evaluation
+from marl_tsc.evaluation import Evaluation, EvaluationRun, run_evaluation
+from marl_tsc.evaluation_files import METRICS
 from marl_tsc.seeds import VALIDATION_BASE
 
 Grid = dict[str, list]

@@ -39,3 +39,26 @@ def test_import_linter_keeps_the_contracts():
     result = subprocess.run([str(lint)], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout[-3000:]
     assert "3 kept, 0 broken" in result.stdout
+
+
+UPPER_HALF_LINES = 450
+
+
+def test_every_module_of_the_upper_half_of_the_layers_stays_under_450_lines():
+    """The brief: small modules with one job each; a module of the upper half of the layers
+    (command lines down to the algorithm) stays under 450 lines, a package's files each."""
+    contracts = read_toml(ROOT / "pyproject.toml")["tool"]["importlinter"]["contracts"]
+    (layers,) = [c["layers"] for c in contracts if c["type"] == "layers"]
+    # the upper half, the middle layer of an odd count included
+    upper = [name.strip() for layer in layers[: (len(layers) + 1) // 2] for name in layer.split("|")]
+    files = []
+    for name in upper:
+        path = ROOT / Path(*name.split("."))
+        files += sorted(path.glob("*.py")) if path.is_dir() else [path.with_suffix(".py")]
+    assert len(files) > 20  # the upper half holds most of marl_tsc
+    long = {
+        str(f.relative_to(ROOT)): n
+        for f in files
+        if (n := len(f.read_text().splitlines())) >= UPPER_HALF_LINES
+    }
+    assert long == {}, f"split these by job: {long}"

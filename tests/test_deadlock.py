@@ -6,7 +6,8 @@ import pytest
 
 from generators.netconvert import run_netconvert
 from marl_tsc.env import EnvOptions
-from marl_tsc.evaluation import METRICS, episode_task, plan
+from marl_tsc.evaluation import episode_task, plan
+from marl_tsc.evaluation_files import METRICS
 from marl_tsc.presets import load_preset
 from marl_tsc.sim import SimConfig, Simulation
 from tests.conftest import ABLATION_CITIES, COLOGNE3, NO_SCENARIOS

@@ -19,9 +19,10 @@ from __future__ import annotations
 import inspect
 from typing import Any
 
+from marl_tsc.controllers.adaptive import Actuated, DelayBased
 from marl_tsc.controllers.base import Controller, ControllerError
 from marl_tsc.controllers.learned import DQNController
-from marl_tsc.controllers.programs import Actuated, DelayBased, FixedTime, GreenWave
+from marl_tsc.controllers.programs import FixedTime, GreenWave
 from marl_tsc.controllers.rules import LongestQueueFirst, MaxPressure, MaxWave, RandomController
 
 CONTROLLERS: dict[str, type[Controller]] = {
