@@ -2,10 +2,10 @@
 
     .venv/bin/python -m experiments.fingerprint            # prints one line per fingerprint
 
-Trains 2 short episodes with each shipped preset (``single``/P1, 300 s; ``grid2x2``/P1, 300 s)
-and prints a SHA-256 of the learned weights and of the training log, then evaluates max-pressure
-and fixed-time for 2 runs and prints a hash of their metrics. Run it before and after a change:
-identical lines mean identical behaviour (same seeds, same SUMO, same torch).
+Trains 2 short episodes with presets ``paper``, ``robust`` and ``city`` (``single``/P1, 300 s;
+``grid2x2``/P1, 300 s) and prints a SHA-256 of the learned weights and of the training log, then
+evaluates max-pressure and fixed-time for 2 runs and prints a hash of their metrics. Run it before
+and after a change: identical lines mean identical behaviour (same seeds, same SUMO, same torch).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ def main() -> int:
     from marl_tsc.training import TrainConfig, train
 
     with tempfile.TemporaryDirectory() as tmp:
-        for preset in ("paper", "robust"):
+        for preset in ("paper", "robust", "city"):
             for net in ("single", "grid2x2"):
                 spec = load_preset(preset)
                 config = TrainConfig(

@@ -377,6 +377,7 @@ class TrafficSignalEnv(ParallelEnv):
             a: (np.arange(widths[a]) < n).astype(np.int8)
             for a, n in zip(self.possible_agents, self.layout.n_actions, strict=True)
         }
+        self._valid = {a: [bool(v) for v in mask] for a, mask in self._masks.items()}  # for _validate
         self._queue_edges, self._queue_lanes = _queue_groups(self.network, self.layout)
         self.agents: list[str] = []
         self._base_seed = int(seed)
@@ -510,18 +511,20 @@ class TrafficSignalEnv(ParallelEnv):
         self._read_traffic()
         previous, self._state = self._state, self._snapshot()
         observations = self._observations(self._state)
-        reward_values = self._reward(previous, self._state)
-        rewards = {a: float(r) for a, r in zip(self.agents, reward_values, strict=True)}
+        reward_values = np.asarray(self._reward(previous, self._state), dtype=np.float64).tolist()
+        rewards = dict(zip(self.agents, reward_values, strict=True))
         self._decisions += 1
-        if self._sim.time() >= self._next_ring_check:  # reads only, unless release_rings
+        now = self._reading.time  # read at this decision step, after the last simulated second
+        if now >= self._next_ring_check:  # reads only, unless release_rings
             rings = self._sim.waiting_rings(DEADLOCK_CHECK_S)
             self._metrics.add_rings(rings)
             if self.options.release_rings:
                 self._metrics.released += sum(self._sim.release_ring(r) is not None for r in rings)
-            self._next_ring_check = self._sim.time() + DEADLOCK_CHECK_S
+            self._next_ring_check = now + DEADLOCK_CHECK_S
+        returns = self._returns
         for agent, reward in rewards.items():
-            self._returns[agent] += reward
-        done = self._sim.time() - self._begin >= self.horizon
+            returns[agent] += reward
+        done = now - self._begin >= self.horizon
         terminations = {a: False for a in self.agents}
         truncations = {a: done for a in self.agents}
         infos = self._infos()
@@ -624,15 +627,19 @@ class TrafficSignalEnv(ParallelEnv):
     def _validate(self, actions: dict[str, Any]) -> list[int]:
         if not isinstance(actions, dict):
             raise TypeError(f"actions must be a dict agent -> int, got {type(actions).__name__}")
-        missing = [a for a in self.agents if a not in actions]
-        if missing:
-            raise ValueError(f"missing actions for agents {missing}; every agent acts every step")
-        extra = sorted(set(actions) - set(self.agents))
-        if extra:
+        if len(actions) != len(self.agents) or not all(a in actions for a in self.agents):
+            missing = [a for a in self.agents if a not in actions]
+            if missing:
+                raise ValueError(f"missing actions for agents {missing}; every agent acts every step")
+            extra = sorted(set(actions) - set(self.agents))
             raise ValueError(f"actions for unknown agents {extra}; agents are {self.agents}")
         chosen = []
         for agent in self.agents:
             value = actions[agent]
+            valid = self._valid[agent]
+            if type(value) is int and 0 <= value < len(valid) and valid[value]:
+                chosen.append(value)  # the common case: a valid plain int
+                continue
             if isinstance(value, np.ndarray) and value.shape == ():
                 value = value.item()
             if type(value) is not int and (
@@ -669,19 +676,20 @@ class TrafficSignalEnv(ParallelEnv):
 
     def _snapshot(self) -> TrafficState:
         machines = self._machines.values()
+        reading = self._reading
         backlog = None if self._backlog is None else self.layout.edge_rows @ self._backlog.astype(np.float32)
+        read = (reading.halting, reading.vehicles) + (() if reading.waiting is None else (reading.waiting,))
+        rows, outgoing = self.layout.gather_stack(*read)
         return TrafficState(
-            time=self._reading.time,
-            halting=self.layout.gather(self._reading.halting).astype(np.float32),
-            vehicles=self.layout.gather(self._reading.vehicles).astype(np.float32),
+            time=reading.time,
+            halting=rows[0],
+            vehicles=rows[1],
             phase=np.fromiter((m.current for m in machines), dtype=np.int64, count=len(machines)),
             time_in_phase=np.fromiter(
                 (m.time_in_phase for m in machines), dtype=np.float32, count=len(machines)
             ),
-            waiting=None
-            if self._reading.waiting is None
-            else self.layout.gather(self._reading.waiting).astype(np.float32),
-            outgoing_halting=self.layout.gather_outgoing(self._reading.halting).astype(np.float32),
+            waiting=None if reading.waiting is None else rows[2],
+            outgoing_halting=outgoing,
             backlog=backlog,
         )
 

@@ -21,6 +21,7 @@ import os
 import shutil
 import time
 from dataclasses import dataclass, field
+from operator import itemgetter
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -35,6 +36,8 @@ VAR_ARRIVED_VEHICLES_NUMBER = 0x79
 VAR_COLLIDING_VEHICLES_NUMBER = 0x80
 VAR_LOADED_VEHICLES_NUMBER = 0x71
 MOVE_TELEPORT = 1  # vehicle.moveTo's reason: a teleport (libsumo.constants.MOVE_TELEPORT)
+
+_HALTING = itemgetter(LAST_STEP_VEHICLE_HALTING_NUMBER)  # a subscription result's halting count
 
 SIMULATION_VARIABLES = (
     VAR_LOADED_VEHICLES_NUMBER,
@@ -264,6 +267,48 @@ class SimConfig:
         return cmd + list(self.extra_args)
 
 
+@dataclass(frozen=True)
+class _Calls:
+    """The simulator calls of the hot loops, bound once per start.
+
+    On libsumo they are the compiled functions themselves: libsumo's Python wrappers add a frame
+    per call (``simulationStep`` also runs libsumo's step listeners, which marl_tsc never adds),
+    about a third of a lane read's cost. Over TraCI they are the connection's methods.
+    """
+
+    step: Any
+    edge_results: Any
+    lane_results: Any
+    simulation_results: Any
+    lane_halting: Any
+    lane_vehicles: Any
+    lane_waiting: Any
+
+    @classmethod
+    def of(cls, module: ModuleType, api: Any, over_traci: bool) -> _Calls:
+        compiled = None if over_traci else getattr(module, "_libsumo", None)
+        if compiled is None or not hasattr(compiled, "lane_getLastStepHaltingNumber"):
+            lane = api.lane
+            return cls(
+                api.simulationStep,
+                api.edge.getAllSubscriptionResults,
+                lane.getAllSubscriptionResults,
+                api.simulation.getSubscriptionResults,
+                lane.getLastStepHaltingNumber,
+                lane.getLastStepVehicleNumber,
+                lane.getWaitingTime,
+            )
+        return cls(
+            compiled.simulation_step,
+            compiled.edge_getAllSubscriptionResults,
+            compiled.lane_getAllSubscriptionResults,
+            compiled.simulation_getSubscriptionResults,
+            compiled.lane_getLastStepHaltingNumber,
+            compiled.lane_getLastStepVehicleNumber,
+            compiled.lane_getWaitingTime,
+        )
+
+
 class Simulation:
     """One live SUMO simulation, through libsumo (default) or TraCI; use as a context manager so
     it is always closed.
@@ -278,6 +323,7 @@ class Simulation:
         self._errors: tuple[type[BaseException], ...] = (RuntimeError,)
         self.stepping_s = 0.0  # wall seconds inside SUMO's simulationStep since start() (profiling)
         self.releases: list[dict[str, Any]] = []  # the moves of release_ring since start()
+        self._fast: _Calls | None = None  # the calls of the per-second and per-decision loops
 
     # -- lifecycle ---------------------------------------------------------------------------
     def start(self) -> Simulation:
@@ -319,6 +365,7 @@ class Simulation:
         if not over_traci:
             _live = self
         self._sumo = api
+        self._fast = _Calls.of(module, api, over_traci)
         try:
             for edge in self.config.queue_edges:
                 api.edge.subscribe(edge, (LAST_STEP_VEHICLE_HALTING_NUMBER,))
@@ -340,6 +387,7 @@ class Simulation:
                 del err
             finally:
                 self._sumo = None
+                self._fast = None
                 if _live is self:
                     _live = None
 
@@ -377,12 +425,13 @@ class Simulation:
     def advance(self, seconds: int) -> StepTotals:
         """Advance ``seconds`` one-second steps; return their per-second totals, summed (the
         same numbers as :meth:`step` every second, without a Python object per second)."""
-        sumo = self._api()
-        run_step, clock = sumo.simulationStep, time.perf_counter
-        edges = sumo.edge.getAllSubscriptionResults if self.config.queue_edges else None
-        lanes = sumo.lane.getAllSubscriptionResults if self.config.queue_lanes else None
-        simulation = sumo.simulation.getSubscriptionResults
-        halting = LAST_STEP_VEHICLE_HALTING_NUMBER
+        self._api()
+        calls = self._fast
+        run_step, clock = calls.step, time.perf_counter
+        edges = calls.edge_results if self.config.queue_edges else None
+        lanes = calls.lane_results if self.config.queue_lanes else None
+        simulation = calls.simulation_results
+        halting = _HALTING
         queue_sum = departed = arrived = teleports = collisions = queue = 0
         stepping = 0.0
         for _ in range(seconds):
@@ -392,13 +441,9 @@ class Simulation:
             except self._errors as err:
                 raise self._step_failed(err) from err
             stepping += clock() - started
-            queue = 0
-            if edges is not None:
-                for values in edges().values():
-                    queue += values[halting]
+            queue = sum(map(halting, edges().values())) if edges is not None else 0
             if lanes is not None:
-                for values in lanes().values():
-                    queue += values[halting]
+                queue += sum(map(halting, lanes().values()))
             queue_sum += queue
             sim = simulation()
             departed += sim[VAR_DEPARTED_VEHICLES_NUMBER]
@@ -442,13 +487,13 @@ class Simulation:
     def read_lanes(self, waiting: bool = False) -> LaneReading:
         """Halting and vehicle counts of every lane in ``config.lanes`` (at decision steps), and
         their waiting times when ``waiting``."""
-        lane = self._api().lane
-        lanes = self.config.lanes
-        halting = np.fromiter(map(lane.getLastStepHaltingNumber, lanes), dtype=np.int64, count=len(lanes))
-        vehicles = np.fromiter(map(lane.getLastStepVehicleNumber, lanes), dtype=np.int64, count=len(lanes))
+        self._api()
+        calls, lanes = self._fast, self.config.lanes
+        halting = np.fromiter(map(calls.lane_halting, lanes), dtype=np.int64, count=len(lanes))
+        vehicles = np.fromiter(map(calls.lane_vehicles, lanes), dtype=np.int64, count=len(lanes))
         waits = None
         if waiting:
-            waits = np.fromiter(map(lane.getWaitingTime, lanes), dtype=np.float64, count=len(lanes))
+            waits = np.fromiter(map(calls.lane_waiting, lanes), dtype=np.float64, count=len(lanes))
         return LaneReading(time=self.time(), halting=halting, vehicles=vehicles, waiting=waits)
 
     def vehicles_near_end(self, metres: float) -> np.ndarray:

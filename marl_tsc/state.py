@@ -7,6 +7,7 @@ junction); :class:`TrafficState` is what observations and rewards are computed f
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -135,6 +136,27 @@ class AgentLayout:
     def gather_outgoing(self, per_lane: np.ndarray) -> np.ndarray:
         """Per-lane values (n_lanes,) -> each agent's outgoing lanes (n_agents, max_out), zeros in padding."""
         return np.where(self.out_mask, per_lane[self.out_index], 0)
+
+    @cached_property
+    def padded_index(self) -> tuple[np.ndarray, np.ndarray]:
+        """(:attr:`lane_index`, :attr:`out_index`) with padding pointing at lane ``n_lanes``: one
+        zero column past the watched lanes, so a single take fills rows and padding at once
+        (:meth:`gather_stack`)."""
+        n_lanes = len(self.lanes)
+        return np.where(self.lane_mask, self.lane_index, n_lanes), np.where(
+            self.out_mask, self.out_index, n_lanes
+        )
+
+    def gather_stack(self, *per_lane: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Several per-lane quantities, each (n_lanes,), in one take: -> their agent rows, shape
+        (len(per_lane), n_agents, max_lanes), and the first one's outgoing rows, shape
+        (n_agents, max_out); float32, zeros in padding (as :meth:`gather` and
+        :meth:`gather_outgoing`, cast)."""
+        stacked = np.zeros((len(per_lane), len(self.lanes) + 1), dtype=np.float32)
+        for row, values in enumerate(per_lane):
+            stacked[row, :-1] = values
+        own, out = self.padded_index
+        return stacked[:, own], stacked[0, out]
 
 
 def _padded_rows(rows: list[tuple[str, ...]], position: dict[str, int]) -> tuple[np.ndarray, np.ndarray]:

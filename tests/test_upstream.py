@@ -181,3 +181,17 @@ def test_the_backlog_is_counted_on_the_edges_of_the_agents_lanes_only(split_appr
                 seen[upstream] = max(seen[upstream], len(api.edge.getPendingVehicles("FN")))
         env.close()
     assert seen[200.0] > 0, "the starved approach spills out of the network at F"
+
+
+def test_one_take_of_every_lane_quantity_equals_gathering_each():
+    env = marl_tsc.parallel_env(net="mixed", upstream=200.0)  # junctions of unequal sizes: padding
+    layout = env.layout
+    assert not layout.lane_mask.all() and not layout.out_mask.all()
+    rng = np.random.default_rng(0)
+    halting, vehicles = rng.integers(1, 50, (2, len(layout.lanes)))
+    waiting = rng.random(len(layout.lanes)) * 100.0
+    rows, outgoing = layout.gather_stack(halting, vehicles, waiting)
+    assert rows.dtype == outgoing.dtype == np.float32
+    for row, values in zip(rows, (halting, vehicles, waiting), strict=True):
+        np.testing.assert_array_equal(row, layout.gather(values).astype(np.float32))
+    np.testing.assert_array_equal(outgoing, layout.gather_outgoing(halting).astype(np.float32))
