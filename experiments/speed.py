@@ -25,11 +25,14 @@ A ``.sumocfg`` network runs from its own begin time. Reports simulated
 seconds per wall second, decisions per second (agent decisions), both ratios, the peak
 resident memory of the process, and env / raw in process CPU time (on a shared VM, steal time
 and other load move the wall clock, not the CPU time of the process); the median over repeats
-with min and max. ``env / its own SUMO step``: the env's wall time over the seconds it spent
-inside ``simulationStep`` in the same run (``env.sumo_seconds``), the overhead measured on one
-clock in one process, so it does not move with the machine's speed between runs (it leaves out
-what the subscriptions cost inside SUMO's step, which ``raw`` does not pay). Writes ``speed.csv``
-and ``speed.md``.
+with min and max. ``env / its own SUMO time``: the env's wall time over the seconds the same run
+spent inside SUMO, loading the network (``start``, which raw and replay pay too) and in
+``simulationStep`` (``env.sumo_seconds``): the overhead measured on one clock in one process,
+so it does not move with the machine's speed between runs (it leaves out what the
+subscriptions cost inside SUMO's step, which ``raw`` does not pay). Random actions are drawn
+for all agents at once, among each agent's valid actions (found once per episode), in both envs:
+the driver's own cost was 4% of the env's wall on grid3x3 when it scanned every mask every
+decision. Writes ``speed.csv`` and ``speed.md``.
 """
 
 from __future__ import annotations
@@ -96,8 +99,9 @@ def measure(task: dict) -> dict:
         peer.reset()
         rng = np.random.default_rng(task["seed"])
         done = False
+        sizes = [peer.action_spaces(ts).n for ts in peer.ts_ids]
         while not done:
-            actions = {ts: int(rng.integers(peer.action_spaces(ts).n)) for ts in peer.ts_ids}
+            actions = dict(zip(peer.ts_ids, rng.integers(0, sizes).tolist(), strict=True))
             _, _, dones, _ = peer.step(actions)
             decisions += len(actions)
             done = dones["__all__"]
@@ -128,15 +132,31 @@ def measure(task: dict) -> dict:
             original(self, tls_id, state)
 
         Simulation.set_signal_state = record
+        starting = Simulation.start
+        loading: list[float] = []
+
+        def timed_start(self):  # the seconds SUMO spends loading the network, as raw and replay do
+            begun = time.perf_counter()
+            try:
+                return starting(self)
+            finally:
+                loading.append(time.perf_counter() - begun)
+
+        Simulation.start = timed_start
         rng = np.random.default_rng(task["seed"])
         _, infos = env.reset(seed=task["seed"])
+        # an agent's valid actions do not change within an episode: draw among them as sumo-rl's
+        # loop below draws among its n, without a mask scan per agent and decision
+        valid = [np.flatnonzero(infos[a]["action_mask"]).tolist() for a in env.agents]
+        sizes = [len(v) for v in valid]
         while env.agents:
-            actions = {a: int(rng.choice(np.flatnonzero(infos[a]["action_mask"]))) for a in env.agents}
+            draws = rng.integers(0, sizes)
+            actions = {a: v[k] for a, v, k in zip(env.agents, valid, draws.tolist(), strict=True)}
             _, _, _, _, infos = env.step(actions)
             decisions += len(actions)
         simulated = next(iter(infos.values()))["time"] - begin
         wall = time.perf_counter() - start
-        in_sumo = env.sumo_seconds
+        in_sumo = env.sumo_seconds + sum(loading)
         cpu = time.process_time() - cpu_start
         log.parent.mkdir(parents=True, exist_ok=True)
         log.write_text(json.dumps(shown))
@@ -222,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     write_csv(args.out / "speed.csv", rows)
     lines = [
         "| network | agents | raw sim-s/s | replay sim-s/s | env sim-s/s | env / raw | env / replay "
-        "| decisions/s | peak MiB (env) | env / raw, CPU time | env / its own SUMO step |"
+        "| decisions/s | peak MiB (env) | env / raw, CPU time | env / its own SUMO time |"
         + (
             " sumo-rl sim-s/s | sumo-rl decisions/s | env speed-up over sumo-rl (sim-s/s) |"
             if args.sumo_rl

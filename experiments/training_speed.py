@@ -1,17 +1,18 @@
 """Training throughput of the shared-weight DQN: where the wall time goes, and actor processes.
 
     python -m experiments.training_speed --net grid3x3 --episodes 3 --actors 0 1 2 --out results/tspeed
+    python -m experiments.training_speed --net grid2x2 --preset city --horizon 0 --actors 0 1 --overlap
 
-For each ``actors`` value K, in a fresh process: train ``episodes`` episodes of preset
-``robust`` (K = 0: the simulation in the learner's process; K >= 1: K actor processes,
-:mod:`marl_tsc.rollouts`). SUMO stepping is what every env measures itself (the training log's
-``sumo_s``: wall seconds inside SUMO's step, in whichever process the env runs, summed over the
-K envs); timed inside the learner: the batched forward pass choosing actions (``Learner.act``)
-and the learning steps (``learn_step``); the rest is env bookkeeping, replay and (K >= 1) waiting
-for actors. With K > 1 envs stepping at once, the SUMO share can pass 100%.
-``--overlap`` adds each K >= 1 with ``overlap_learning`` (the learning step runs while the
-actors simulate). Reports
-wall time, simulated seconds per wall second, agent decisions per second and the fractions.
+For each ``actors`` value K, in a fresh process: train ``episodes`` episodes of ``--preset``
+(``robust`` by default; ``city`` is the benchmark's). K = 0: the simulation in the learner's
+process; K >= 1: K actor processes (:mod:`marl_tsc.rollouts`). SUMO stepping is what every env
+measures itself (the training log's ``sumo_s``: wall seconds inside SUMO's step, in whichever
+process the env runs, summed over the K envs); timed inside the learner: the batched forward pass
+choosing actions (``Learner.act``) and the learning steps (``learn_step``); the rest is env
+bookkeeping, replay and (K >= 1) waiting for actors. With K > 1 envs stepping at once, the SUMO
+share can pass 100%. ``--overlap`` adds each K >= 1 with ``overlap_learning`` (the learning step
+runs while the actors simulate). Reports wall time, simulated seconds per wall second, agent
+decisions per second and the fractions.
 Writes ``training_speed.csv`` and ``training_speed.md``.
 """
 
@@ -45,8 +46,8 @@ def measure(task: dict) -> dict:
 
     learner.Learner.act = timed("act", learner.Learner.act)
     training.learn_step = timed("learn", dqn.learn_step)
-    spec = load_preset("robust")
-    options = {**spec.env, "horizon": task["horizon"]}
+    spec = load_preset(task.get("preset", "robust"))
+    options = {**spec.env, **({"horizon": task["horizon"]} if task["horizon"] else {})}
     config = training.TrainConfig(
         net=task["net"],
         demand="P1",
@@ -84,7 +85,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--net", default="grid3x3")
     parser.add_argument("--episodes", type=int, default=3)
-    parser.add_argument("--horizon", type=int, default=1800)
+    parser.add_argument("--horizon", type=int, default=1800, help="seconds; 0: the preset's or scenario's")
+    parser.add_argument("--preset", default="robust", help="a preset name or .toml path")
     parser.add_argument("--actors", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("results/training_speed"))
@@ -94,7 +96,13 @@ def main(argv: list[str] | None = None) -> int:
         help="also time each K >= 1 with overlap_learning (learn while actors step)",
     )
     args = parser.parse_args(argv)
-    base = {"net": args.net, "episodes": args.episodes, "horizon": args.horizon, "seed": args.seed}
+    base = {
+        "net": args.net,
+        "episodes": args.episodes,
+        "horizon": args.horizon,
+        "seed": args.seed,
+        "preset": args.preset,
+    }
     tasks = [{**base, "actors": k, "overlap": False} for k in args.actors]
     if args.overlap:
         tasks += [{**base, "actors": k, "overlap": True} for k in args.actors if k >= 1]
@@ -104,6 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         rows = list(pool.map(measure, tasks))
     write_csv(args.out / "training_speed.csv", rows)
     lines = [
+        f"Preset `{args.preset}` on {args.net}.\n\n"
         "| actors | overlap | agents | wall s | sim-s/s | decisions/s | updates | in SUMO step "
         "| act | learn |",
         "|---|---|---|---|---|---|---|---|---|---|",
