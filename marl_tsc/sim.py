@@ -5,8 +5,9 @@ and silently replaces a running one when started again, so :meth:`Simulation.sta
 while any simulation is live in this process (:class:`SimulationAlreadyRunning`). Parallel
 simulations are separate processes, never threads.
 
-Every simulated second is read through subscriptions (totals per edge, one value per incoming
-edge): :meth:`Simulation.advance` steps a run of seconds and sums them in one loop (what the env
+Every simulated second is read once: the halting vehicles per incoming edge (one value per
+edge; through subscriptions over TraCI) and the simulation's counts (a subscription):
+:meth:`Simulation.advance` steps a run of seconds and sums them in one loop (what the env
 uses), :meth:`Simulation.step` returns one second's; per-lane arrays are read only at decision
 steps (:meth:`Simulation.read_lanes`), in a fixed lane order.
 Nothing happens at import time: libsumo is imported, and SUMO_HOME resolved, on the first start.
@@ -273,39 +274,56 @@ class _Calls:
 
     On libsumo they are the compiled functions themselves: libsumo's Python wrappers add a frame
     per call (``simulationStep`` also runs libsumo's step listeners, which marl_tsc never adds),
-    about a third of a lane read's cost. Over TraCI they are the connection's methods.
+    about a third of a lane read's cost; the queue is read edge by edge, which costs less than
+    a subscription's dict per edge and second and spares SUMO evaluating the subscriptions in
+    its step. Over TraCI every call is a round trip, so the queue comes from subscriptions
+    (one message per second).
     """
 
     step: Any
-    edge_results: Any
-    lane_results: Any
+    queue: Any  # () -> halting vehicles on the queue edges and lanes now
     simulation_results: Any
     lane_halting: Any
     lane_vehicles: Any
     lane_waiting: Any
+    subscribe_queue: bool
 
     @classmethod
-    def of(cls, module: ModuleType, api: Any, over_traci: bool) -> _Calls:
+    def of(cls, module: ModuleType, api: Any, over_traci: bool, config: SimConfig) -> _Calls:
         compiled = None if over_traci else getattr(module, "_libsumo", None)
-        if compiled is None or not hasattr(compiled, "lane_getLastStepHaltingNumber"):
+        edges, lanes = config.queue_edges, config.queue_lanes
+        if compiled is None or not hasattr(compiled, "edge_getLastStepHaltingNumber"):
             lane = api.lane
+            edge_results, lane_results = api.edge.getAllSubscriptionResults, lane.getAllSubscriptionResults
+
+            def subscribed_queue() -> int:
+                queue = sum(map(_HALTING, edge_results().values())) if edges else 0
+                return queue + sum(map(_HALTING, lane_results().values())) if lanes else queue
+
             return cls(
                 api.simulationStep,
-                api.edge.getAllSubscriptionResults,
-                lane.getAllSubscriptionResults,
+                subscribed_queue,
                 api.simulation.getSubscriptionResults,
                 lane.getLastStepHaltingNumber,
                 lane.getLastStepVehicleNumber,
                 lane.getWaitingTime,
+                True,
             )
+        edge_halting = compiled.edge_getLastStepHaltingNumber
+        lane_halting = compiled.lane_getLastStepHaltingNumber
+
+        def read_queue() -> int:
+            queue = sum(map(edge_halting, edges))
+            return queue + sum(map(lane_halting, lanes)) if lanes else queue
+
         return cls(
             compiled.simulation_step,
-            compiled.edge_getAllSubscriptionResults,
-            compiled.lane_getAllSubscriptionResults,
+            read_queue,
             compiled.simulation_getSubscriptionResults,
-            compiled.lane_getLastStepHaltingNumber,
+            lane_halting,
             compiled.lane_getLastStepVehicleNumber,
             compiled.lane_getWaitingTime,
+            False,
         )
 
 
@@ -365,12 +383,18 @@ class Simulation:
         if not over_traci:
             _live = self
         self._sumo = api
-        self._fast = _Calls.of(module, api, over_traci)
+        self._fast = _Calls.of(module, api, over_traci, self.config)
         try:
             for edge in self.config.queue_edges:
-                api.edge.subscribe(edge, (LAST_STEP_VEHICLE_HALTING_NUMBER,))
+                if self._fast.subscribe_queue:
+                    api.edge.subscribe(edge, (LAST_STEP_VEHICLE_HALTING_NUMBER,))
+                else:
+                    api.edge.getLastStepHaltingNumber(edge)  # an unknown id fails here, not mid-run
             for lane in self.config.queue_lanes:
-                api.lane.subscribe(lane, (LAST_STEP_VEHICLE_HALTING_NUMBER,))
+                if self._fast.subscribe_queue:
+                    api.lane.subscribe(lane, (LAST_STEP_VEHICLE_HALTING_NUMBER,))
+                else:
+                    api.lane.getLastStepHaltingNumber(lane)
             api.simulation.subscribe(SIMULATION_VARIABLES)
         except self._errors as err:
             self.close()
@@ -428,10 +452,8 @@ class Simulation:
         self._api()
         calls = self._fast
         run_step, clock = calls.step, time.perf_counter
-        edges = calls.edge_results if self.config.queue_edges else None
-        lanes = calls.lane_results if self.config.queue_lanes else None
+        read_queue = calls.queue
         simulation = calls.simulation_results
-        halting = _HALTING
         queue_sum = departed = arrived = teleports = collisions = queue = 0
         stepping = 0.0
         for _ in range(seconds):
@@ -441,9 +463,7 @@ class Simulation:
             except self._errors as err:
                 raise self._step_failed(err) from err
             stepping += clock() - started
-            queue = sum(map(halting, edges().values())) if edges is not None else 0
-            if lanes is not None:
-                queue += sum(map(halting, lanes().values()))
+            queue = read_queue()
             queue_sum += queue
             sim = simulation()
             departed += sim[VAR_DEPARTED_VEHICLES_NUMBER]
@@ -464,15 +484,7 @@ class Simulation:
     def counts(self) -> StepCounts:
         """The per-second totals of the last step."""
         sumo = self._api()
-        queue = 0
-        if self.config.queue_edges:
-            queue += sum(
-                v[LAST_STEP_VEHICLE_HALTING_NUMBER] for v in sumo.edge.getAllSubscriptionResults().values()
-            )
-        if self.config.queue_lanes:
-            queue += sum(
-                v[LAST_STEP_VEHICLE_HALTING_NUMBER] for v in sumo.lane.getAllSubscriptionResults().values()
-            )
+        queue = self._fast.queue()
         sim = sumo.simulation.getSubscriptionResults()
         return StepCounts(
             time=float(sumo.simulation.getTime()),

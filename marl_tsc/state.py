@@ -156,7 +156,7 @@ class AgentLayout:
         for row, values in enumerate(per_lane):
             stacked[row, :-1] = values
         own, out = self.padded_index
-        return stacked[:, own], stacked[0, out]
+        return stacked.take(own, axis=1), stacked[0].take(out)
 
 
 def _padded_rows(rows: list[tuple[str, ...]], position: dict[str, int]) -> tuple[np.ndarray, np.ndarray]:
