@@ -32,7 +32,11 @@ so it does not move with the machine's speed between runs (it leaves out what th
 subscriptions cost inside SUMO's step, which ``raw`` does not pay). Random actions are drawn
 for all agents at once, among each agent's valid actions (found once per episode), in both envs:
 the driver's own cost was 4% of the env's wall on grid3x3 when it scanned every mask every
-decision. Writes ``speed.csv`` and ``speed.md``.
+decision. ``sumo-rl / its own SUMO time``: the same for sumo-rl (libsumo's ``start`` and
+``simulationStep``, timed where sumo-rl calls them): with random phases the two envs
+make different traffic, and these two ratios compare their own costs, each on its own traffic.
+On the same traffic, raw / sumo-rl wall is the most any env could gain over sumo-rl. Writes
+``speed.csv`` and ``speed.md``.
 """
 
 from __future__ import annotations
@@ -61,6 +65,23 @@ def measure(task: dict) -> dict:
         os.environ["LIBSUMO_AS_TRACI"] = "1"
         os.environ.setdefault("SUMO_HOME", str(sumo_home()))
         from sumo_rl import SumoEnvironment
+        from sumo_rl.environment import env as peer_module
+
+        peer_sumo = [0.0]  # seconds sumo-rl spends inside SUMO: its start and its steps
+
+        def inside_sumo(fn):
+            def timed(*args, **kwargs):
+                begun = time.perf_counter()
+                try:
+                    return fn(*args, **kwargs)
+                finally:
+                    peer_sumo[0] += time.perf_counter() - begun
+
+            return timed
+
+        peer_traci = peer_module.traci  # libsumo's functions, as sumo-rl calls them
+        peer_traci.start = inside_sumo(peer_traci.start)
+        peer_traci.simulationStep = inside_sumo(peer_traci.simulationStep)
     else:
         load_libsumo()
     demand = "P1" if is_named(task["net"]) else None
@@ -108,6 +129,7 @@ def measure(task: dict) -> dict:
         simulated = peer.sim_step - begin
         wall = time.perf_counter() - start
         cpu = time.process_time() - cpu_start
+        in_sumo = peer_sumo[0]
         peer.close()
         start = time.perf_counter() - wall
         cpu_start = time.process_time() - cpu
@@ -177,7 +199,7 @@ def measure(task: dict) -> dict:
         "agents": len(env.possible_agents),
         "wall_s": wall,
         "cpu_s": cpu,
-        "sumo_s": in_sumo if task["mode"] == "env" else float("nan"),
+        "sumo_s": in_sumo if task["mode"] in ("env", "sumo_rl") else float("nan"),
         "simulated_s": simulated,
         "sim_s_per_s": simulated / wall,
         "decisions_per_s": decisions / wall,
@@ -244,11 +266,12 @@ def main(argv: list[str] | None = None) -> int:
         "| network | agents | raw sim-s/s | replay sim-s/s | env sim-s/s | env / raw | env / replay "
         "| decisions/s | peak MiB (env) | env / raw, CPU time | env / its own SUMO time |"
         + (
-            " sumo-rl sim-s/s | sumo-rl decisions/s | env speed-up over sumo-rl (sim-s/s) |"
+            " sumo-rl sim-s/s | sumo-rl decisions/s | sumo-rl / its own SUMO time "
+            "| env speed-up over sumo-rl, decisions/s | env speed-up over sumo-rl, sim-s/s |"
             if args.sumo_rl
             else ""
         ),
-        "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|---|" if args.sumo_rl else ""),
+        "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|---|---|---|" if args.sumo_rl else ""),
     ]
     for net in args.nets:
         raw = [r for r in rows if r["net"] == net and r["mode"] == "raw"]
@@ -271,9 +294,16 @@ def main(argv: list[str] | None = None) -> int:
         )
         if args.sumo_rl:
             peer = [r for r in rows if r["net"] == net and r["mode"] == "sumo_rl"]
-            speedup = [e["sim_s_per_s"] / p["sim_s_per_s"] for e, p in zip(env, peer, strict=True)]
+            speedup = {
+                k: [e[k] / p[k] for e, p in zip(env, peer, strict=True)]
+                for k in ("decisions_per_s", "sim_s_per_s")
+            }
             rates = [spread([p[k] for p in peer]) for k in ("sim_s_per_s", "decisions_per_s")]
-            line += f" {rates[0]} | {rates[1]} | {spread(speedup, '.2f')} |"
+            peer_own = spread([p["wall_s"] / p["sumo_s"] for p in peer], ".2f")
+            line += (
+                f" {rates[0]} | {rates[1]} | {peer_own} | {spread(speedup['decisions_per_s'], '.2f')} "
+                f"| {spread(speedup['sim_s_per_s'], '.2f')} |"
+            )
         lines.append(line)
     traffic = "the network's own programs (same traffic)" if args.same_traffic else "random phases"
     note = f"Median [min, max] over repeats; lights: {traffic}; env timing {args.timing}."

@@ -9,11 +9,11 @@ simulation as without rendering.
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 
+from marl_tsc.files import parse_xml
 from marl_tsc.topology import Network
 
 COLOURS = {"G": "#00b300", "g": "#00b300", "y": "#ffcc00", "Y": "#ffcc00", "r": "#d40000", "u": "#ff8000"}
@@ -23,7 +23,7 @@ OTHER = "#888888"
 def lane_shapes(net_file: Path) -> dict[str, np.ndarray]:
     """Every lane's polyline, (points, 2) in metres, internal lanes included."""
     shapes = {}
-    for lane in ET.parse(net_file).getroot().iter("lane"):
+    for lane in parse_xml(net_file).getroot().iter("lane"):
         points = [tuple(float(v) for v in p.split(",")[:2]) for p in (lane.get("shape") or "").split()]
         if len(points) >= 2:
             shapes[lane.get("id", "")] = np.array(points)

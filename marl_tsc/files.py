@@ -1,15 +1,18 @@
 """Files: result files written atomically (a temporary file beside the target, then rename),
-CSV read back, TOML read with clear errors, and where the shipped data lives."""
+CSV read back, TOML read with clear errors, XML read compressed or not, and where the shipped
+data lives."""
 
 from __future__ import annotations
 
 import csv
 import glob
+import gzip
 import hashlib
 import json
 import os
 import shutil
 import sys
+import xml.etree.ElementTree as ET
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -20,6 +23,21 @@ if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
+
+
+def parse_xml(path: Path | str) -> ET.ElementTree:
+    """An XML file parsed, gzip-compressed or not, as SUMO reads ``.net.xml.gz`` and
+    ``.rou.xml.gz`` beside plain files: the first two bytes decide. Raises ``ET.ParseError`` for
+    XML that is not well-formed and for a compressed file that cannot be read."""
+    with open(path, "rb") as stream:
+        gzipped = stream.read(2) == b"\x1f\x8b"
+    if not gzipped:
+        return ET.parse(path)
+    try:
+        with gzip.open(path) as stream:
+            return ET.parse(stream)
+    except (OSError, EOFError) as err:
+        raise ET.ParseError(f"a gzip file that cannot be read: {err}") from err
 
 
 def atomic_write(path: Path, write: Callable[[Path], Any]) -> Path:

@@ -10,6 +10,7 @@ import xml.etree.ElementTree as ET
 from collections import defaultdict
 from pathlib import Path
 
+from marl_tsc.files import parse_xml
 from marl_tsc.topology import Network
 
 
@@ -39,7 +40,7 @@ def link_rates(
     routes: dict[str, list[str]] = {}
     demand: dict[tuple[str, ...], float] = defaultdict(float)  # route edges -> mean veh/s
     for path in route_files:
-        root = ET.parse(path).getroot()
+        root = parse_xml(path).getroot()
         for route in root.iter("route"):
             if route.get("id"):
                 routes[route.get("id")] = route.get("edges", "").split()
@@ -82,6 +83,6 @@ def demand_changes(route_files: tuple[Path, ...], horizon: float) -> list[float]
     arrival rates change (P4's peak: 600 and 1200)."""
     times = set()
     for path in route_files:
-        for flow in ET.parse(path).getroot().iter("flow"):
+        for flow in parse_xml(path).getroot().iter("flow"):
             times |= {float(flow.get(k)) for k in ("begin", "end") if flow.get(k) is not None}
     return sorted(t for t in times if 0 < t < horizon)

@@ -27,7 +27,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from generators import named
-from marl_tsc.files import package_data
+from marl_tsc.files import package_data, parse_xml
 from marl_tsc.topology import Network, NetworkFileError
 
 PATTERNS = ("P1", "P2", "P3", "P4")
@@ -255,7 +255,7 @@ def check_routes(route_file: Path, network: Network) -> None:
     U-turn the network has no connection for): SUMO would otherwise fail deep inside a run.
     A route nested in a vehicle or flow is named by that vehicle's or flow's id."""
     try:
-        root = ET.parse(route_file).getroot()
+        root = parse_xml(route_file).getroot()
     except ET.ParseError as err:
         raise NetworkFileError(
             f"{route_file} is not well-formed XML ({err}); expected a SUMO .rou.xml"

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
+from marl_tsc.files import parse_xml
+
 THROUGH, LEFT, RIGHT, UTURN = "through", "left", "right", "uturn"
 _TURN_OF_DIR = {"s": THROUGH, "l": LEFT, "L": LEFT, "r": RIGHT, "R": RIGHT, "t": UTURN}
 
@@ -150,7 +152,7 @@ def _parse(path: Path) -> ET.Element:
     if not path.is_file():
         raise NetworkFileError(f"network file not found: {path}")
     try:
-        root = ET.parse(path).getroot()
+        root = parse_xml(path).getroot()
     except ET.ParseError as err:
         raise NetworkFileError(f"{path} is not well-formed XML ({err}); expected a SUMO .net.xml") from err
     if root.tag != "net":

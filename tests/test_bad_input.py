@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gzip
 import subprocess
 import sys
 from pathlib import Path
@@ -29,6 +30,27 @@ def test_garbage_network_file(tmp_path):
     bad.write_text("this is not a network")
     with pytest.raises(NetworkFileError, match=r"garbage.net.xml.*expected a SUMO .net.xml"):
         marl_tsc.parallel_env(net=bad, route_files=ROUTES)
+
+
+def test_gzipped_network_and_routes_run_as_the_plain_files(tmp_path):
+    """SUMO reads .net.xml.gz and .rou.xml.gz; so do marl_tsc's own readers (the same episode)."""
+    packed = []
+    for source in (SINGLE / "single.net.xml", ROUTES[0]):
+        target = tmp_path / f"{source.name}.gz"
+        target.write_bytes(gzip.compress(source.read_bytes()))
+        packed.append(target)
+    metrics = []
+    for net, routes in ((SINGLE / "single.net.xml", ROUTES), (packed[0], [packed[1]])):
+        env = marl_tsc.parallel_env(net=net, route_files=routes, horizon=120)
+        env.reset(seed=2)
+        while env.agents:
+            _, _, _, _, infos = env.step({"C": 1})
+        metrics.append(infos["C"]["metrics"])
+    assert metrics[0] == metrics[1] and metrics[0]["departed"] > 0
+    broken = tmp_path / "broken.net.xml.gz"
+    broken.write_bytes(gzip.compress((SINGLE / "single.net.xml").read_bytes())[:200])
+    with pytest.raises(NetworkFileError, match=r"broken.net.xml.gz is not well-formed XML"):
+        marl_tsc.parallel_env(net=broken, route_files=ROUTES)
 
 
 def test_truncated_network_file_does_not_kill_the_process(tmp_path):
