@@ -98,6 +98,8 @@ def main(argv: list[str] | None = None) -> int:
             str(net),
             "-o",
             str(trips),
+            "-r",
+            str(args.out / f"{args.name}.rou.xml"),  # --validate routes them; SUMO reads the trips
             "-b",
             "0",
             "-e",

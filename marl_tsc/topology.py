@@ -160,16 +160,24 @@ def _parse(path: Path) -> ET.Element:
     return root
 
 
+RAIL_SIGNALS = ("rail_signal", "rail_crossing")  # SUMO junction types that signal trains, not traffic
+
+
 def read_network(path: Path | str) -> Network:
     """Parse and check a SUMO network; raise :class:`NetworkFileError` naming what is wrong.
 
-    A network without traffic lights is an error: there is nothing to control.
+    A network without traffic lights is an error: there is nothing to control. Rail signals
+    and rail crossings (junction types :data:`RAIL_SIGNALS`; OSM imports have them) are not
+    agents: SUMO runs them itself, and their connections name no program.
     """
     path = Path(path)
     root = _parse(path)
     nodes: dict[str, tuple[float, float]] = {}
     requests: dict[str, tuple[list[str], dict[int, str]]] = {}
+    rail_signals = set()  # junctions whose connections name them as tl without a program
     for junction in root.iter("junction"):
+        if junction.get("type") in RAIL_SIGNALS:
+            rail_signals.add(junction.get("id", ""))
         try:
             nodes[junction.get("id", "")] = (float(junction.get("x", "nan")), float(junction.get("y", "nan")))
         except ValueError as err:
@@ -224,7 +232,7 @@ def read_network(path: Path | str) -> Network:
         if source.startswith(":") and conn.get("via"):
             via_next[f"{source}_{conn.get('fromLane')}"] = conn.get("via", "")
         tls = conn.get("tl")
-        if tls is not None:
+        if tls is not None and tls not in rail_signals:
             if tls not in controlled:
                 raise NetworkFileError(
                     f"{path}: a connection names traffic light {tls!r}, which has no program"

@@ -14,6 +14,7 @@ import torch
 
 import marl_tsc
 from generators import named
+from generators.netconvert import run_netconvert
 from marl_tsc import evaluation as ev
 from marl_tsc.controllers import DQNController
 from marl_tsc.dqn import DQNConfig, select_actions
@@ -348,3 +349,33 @@ def test_program_phases_drop_yellow_all_red_and_repeats_and_keep_partial_greens(
     assert transition_state(phases[0], phases[1], 8) == "yyyrrrrr"
     only_one = replace(junction, program_states=("GGGGGGGG", "yyyyyyyy", "rrrrrrrr"))
     assert len(junction_phases(only_one)) == 1  # the env leaves such a light to its program
+
+
+def test_a_rail_signal_is_not_an_agent_and_does_not_stop_the_network(tmp_path):
+    """OSM imports carry rail signals: their connections name the junction as tl, with no
+    program. The road signal is the only agent; the env runs with the train line beside it."""
+    nodes = {"C": (0, 0, "traffic_light"), "N": (0, 200, "priority"), "S": (0, -200, "priority")}
+    nodes |= {"E": (200, 0, "priority"), "W": (-200, 0, "priority")}
+    nodes |= {"R0": (-200, 300, "priority"), "R": (0, 300, "rail_signal"), "R1": (200, 300, "priority")}
+    (tmp_path / "n.nod.xml").write_text(
+        "<nodes>"
+        + "".join(f'<node id="{k}" x="{x}" y="{y}" type="{t}"/>' for k, (x, y, t) in nodes.items())
+        + "</nodes>"
+    )
+    roads = [(a, "C") for a in "NESW"] + [("C", a) for a in "NESW"]
+    edges = "".join(f'<edge id="{a}{b}" from="{a}" to="{b}" numLanes="1" speed="13.9"/>' for a, b in roads)
+    edges += '<edge id="rail0" from="R0" to="R" numLanes="1" speed="30" allow="rail"/>'
+    edges += '<edge id="rail1" from="R" to="R1" numLanes="1" speed="30" allow="rail"/>'
+    (tmp_path / "n.edg.xml").write_text(f"<edges>{edges}</edges>")
+    (tmp_path / "n.con.xml").write_text("<connections/>")
+    net = tmp_path / "n.net.xml"
+    run_netconvert({k: tmp_path / f"n.{k[:3]}.xml" for k in ("nodes", "edges", "connections")}, net)
+    assert 'tl="R"' in net.read_text() and '<tlLogic id="R"' not in net.read_text()
+    assert list(read_network(net).junctions) == ["C"]
+    routes = tmp_path / "n.rou.xml"
+    routes.write_text('<routes><flow id="f" from="NC" to="CS" begin="0" end="100" period="5"/></routes>')
+    env = marl_tsc.parallel_env(net=net, route_files=[routes], horizon=60)
+    env.reset(seed=0)
+    while env.agents:
+        _, _, _, _, infos = env.step({"C": 0})
+    assert env.possible_agents == ["C"] and infos["C"]["metrics"]["departed"] > 0
