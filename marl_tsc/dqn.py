@@ -424,7 +424,9 @@ def learn_step(
 
 
 def make_optimizer(q_network: QNetwork, config: DQNConfig) -> torch.optim.Optimizer:
-    """The paper's SGD with momentum, or Adam, over the online network's parameters."""
+    """The paper's SGD with momentum, or Adam, over the online network's parameters; both update
+    all parameter tensors in one batched call (``foreach``: the same numbers, fewer ops)."""
+    parameters = q_network.parameters()
     if config.optimizer == "adam":
-        return torch.optim.Adam(q_network.parameters(), lr=config.learning_rate)
-    return torch.optim.SGD(q_network.parameters(), lr=config.learning_rate, momentum=config.momentum)
+        return torch.optim.Adam(parameters, lr=config.learning_rate, foreach=True)
+    return torch.optim.SGD(parameters, lr=config.learning_rate, momentum=config.momentum, foreach=True)
