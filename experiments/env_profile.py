@@ -1,22 +1,25 @@
-"""Where the env's wall time goes, per part, on the same traffic: the profile behind the overhead
-table of docs/BENCHMARKS.md.
+"""Where the env's wall time goes, per part: the profile behind the overhead tables of
+docs/BENCHMARKS.md.
 
     python -m experiments.env_profile --nets single grid3x3 grid10x10 cologne3 --delta 5 --episodes 3
+    python -m experiments.env_profile --nets grid32x32 --lights random --timing fixed_step --horizon 300
 
-Each network runs ``--episodes`` episodes of ``horizon`` seconds in one process with the
-network's own programs (``sumo_program="network"``: the traffic does not depend on the actions)
-and a fixed valid action per agent, timed with ``time.perf_counter`` around each part; the first
-episode warms up and is not counted. Parts, in microseconds per env step (one decision of every
-agent) and as a share of the episode's wall time:
+Each network runs ``--episodes`` episodes of ``horizon`` seconds in one process, timed with
+``time.perf_counter`` around each part; the first episode warms up and is not counted.
+``--lights network`` (default): the network's own programs (``sumo_program="network"``: the
+traffic does not depend on the actions) and a fixed valid action per agent; ``random``: the
+env sets the lights, uniformly random valid actions (seeded), the same in every episode.
+Parts, in microseconds per env step (one decision of every agent) and as a share of the episode's wall time:
 
 - ``SUMO step``: inside ``simulationStep`` (``env.sumo_seconds``);
 - ``per-second reads``: the rest of :meth:`marl_tsc.sim.Simulation.advance` (the halting
   vehicles on the queue edges and the simulation's counts, every second, and the loop);
 - ``lane reads``: :meth:`~marl_tsc.sim.Simulation.read_lanes` (two getters per watched lane);
+- ``signal states``: :meth:`~marl_tsc.sim.Simulation.set_signal_state` (``--lights random``);
 - ``state``, ``observation``, ``reward``, ``action checks``, ``infos``: the env's methods;
-- ``rest``: everything else inside ``step`` (signal state changes, phase machines, dicts).
+- ``rest``: everything else inside ``step`` (phase machines, the deadlock check, dicts).
 
-The timers cost about 0.3 us per call (8 calls a step). Prints a markdown table.
+The timers cost about 0.3 us per call (8 calls a step, and one per signal state set). Prints a markdown table.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ PARTS = (
     "SUMO step",
     "per-second reads",
     "lane reads",
+    "signal states",
     "state",
     "observation",
     "reward",
@@ -37,7 +41,7 @@ PARTS = (
 )
 
 
-def profile(net: str, delta: int, horizon: int, episodes: int) -> dict[str, float]:
+def profile(net: str, delta: int, horizon: int, episodes: int, lights: str, timing: str) -> dict[str, float]:
     """Seconds per part over ``episodes - 1`` episodes, with ``steps`` and ``wall``."""
     import numpy as np
 
@@ -46,7 +50,8 @@ def profile(net: str, delta: int, horizon: int, episodes: int) -> dict[str, floa
     from marl_tsc.sim import Simulation
 
     demand = "P1" if is_named(net) else None
-    env = TrafficSignalEnv(net=net, demand=demand, horizon=horizon, delta=delta, sumo_program="network")
+    options = {"sumo_program": "network"} if lights == "network" else {}
+    env = TrafficSignalEnv(net=net, demand=demand, horizon=horizon, delta=delta, timing=timing, **options)
     spent: Counter[str] = Counter()
 
     def timed(part: str, fn):
@@ -61,19 +66,23 @@ def profile(net: str, delta: int, horizon: int, episodes: int) -> dict[str, floa
 
     Simulation.advance = timed("advance", Simulation.advance)
     Simulation.read_lanes = timed("lane reads", Simulation.read_lanes)
+    Simulation.set_signal_state = timed("signal states", Simulation.set_signal_state)
     env._snapshot = timed("state", env._snapshot)
     env._observe = timed("observation", env._observe)
     env._reward = timed("reward", env._reward)
     env._validate = timed("action checks", env._validate)
     env._infos = timed("infos", env._infos)
-    totals: Counter[str] = Counter()
+    totals: Counter[str] = Counter(dict.fromkeys(PARTS, 0.0))  # a part never called costs 0
     for episode in range(episodes):
         _, infos = env.reset(seed=0)
-        actions = {a: int(np.flatnonzero(infos[a]["action_mask"])[0]) for a in env.agents}
+        valid = [np.flatnonzero(infos[a]["action_mask"]).tolist() for a in env.agents]
+        rng = np.random.default_rng(0)
+        draw = [len(v) for v in valid] if lights == "random" else [1] * len(valid)
         spent.clear()  # what reset spent is not part of the steps
         steps, started = 0, time.perf_counter()
         while env.agents:
-            env.step(actions)
+            picks = rng.integers(0, draw).tolist()
+            env.step({a: v[k] for a, v, k in zip(env.agents, valid, picks, strict=True)})
             steps += 1
         wall = time.perf_counter() - started
         if episode == 0:
@@ -97,13 +106,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--delta", type=int, default=5, help="decision interval, s")
     parser.add_argument("--horizon", type=int, default=1800, help="seconds per episode")
     parser.add_argument("--episodes", type=int, default=3, help="episodes per network, the first a warm-up")
+    parser.add_argument("--lights", choices=("network", "random"), default="network")
+    parser.add_argument("--timing", default="paper", help="env timing: paper or fixed_step")
     args = parser.parse_args(argv)
     if args.episodes < 2:
         parser.error("--episodes must be at least 2 (the first warms up)")
     header = "| part | " + " | ".join(args.nets) + " |"
     rows = {part: [] for part in (*PARTS, "rest", "env / its own SUMO step")}
     for net in args.nets:
-        t = profile(net, args.delta, args.horizon, args.episodes)
+        t = profile(net, args.delta, args.horizon, args.episodes, args.lights, args.timing)
         rest = t["wall"] - sum(t[p] for p in PARTS)
         for part in PARTS:
             rows[part].append(f"{t[part] / t['steps'] * 1e6:.0f} us ({t[part] / t['wall']:.0%})")
@@ -113,7 +124,10 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|" + "---|" * len(args.nets))
     for part, cells in rows.items():
         print(f"| {part} | " + " | ".join(cells) + " |")
-    print(f"\nPer env step (every agent decides once, every {args.delta} s); share of the env's wall time.")
+    print(
+        f"\nPer env step (every agent decides once, every {args.delta} s); share of the env's wall time; "
+        f"lights {args.lights}, timing {args.timing}."
+    )
     return 0
 
 

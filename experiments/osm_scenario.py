@@ -11,8 +11,9 @@ The network keeps the roads passenger cars may use, in one connected component, 
 guessed from OSM's tags, joined where they stand close together and given SUMO's static
 programs (``--tls.default-type static``). Demand: ``randomTrips.py`` from the fringe
 (``--fringe-factor 10``), one trip every ``--period`` seconds (0.5 s: 7200 vehicles an hour),
-of at least 1000 m, each checked routable (``--validate``), seeded. The built files (7 MB for
-the Lower Saxony test field of the example) are not committed: the map is the user's.
+of at least ``--min-distance`` (1000 m), each checked routable (``--validate``), seeded. The
+built files (7 MB for the Lower Saxony test field of the example) are not committed: the map is
+the user's.
 Prints the number of signals (``tlLogic``) and edges.
 """
 
@@ -78,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--name", default="nds", help="file stem of what is written")
     parser.add_argument("--end", type=int, default=900, help="last departure, s")
     parser.add_argument("--period", type=float, default=0.5, help="seconds between departures")
+    parser.add_argument("--min-distance", type=float, default=1000.0, help="shortest trip, m (straight line)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     if not args.osm.is_file():
@@ -111,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
             "--fringe-factor",
             "10",
             "--min-distance",
-            "1000",
+            str(args.min_distance),
             "--validate",
         ],
         "randomTrips.py",

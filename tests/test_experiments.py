@@ -237,3 +237,69 @@ def test_junction_deadlock_lists_the_ring_the_env_broke():
     # the env broke it at 27180 s, before this script's check at 27300 s: the run still counts
     assert "1 of 1 runs with a ring (1 broken by the env before a check here saw them)" in stdout
     assert "147505_416_0 moved from" in stdout and "to -241660955#12_0 (leads on)" in stdout
+
+
+def test_env_profile_splits_a_step_into_parts(tmp_path):
+    stdout = _run("-m", "experiments.env_profile", "--nets", "single", "--horizon", "60", "--episodes", "2")
+    shares = {
+        line.split("|")[1].strip(): float(line.split("(")[1].split("%")[0])
+        for line in stdout.splitlines()
+        if line.startswith("| ") and "%" in line
+    }
+    assert {"SUMO step", "per-second reads", "lane reads", "rest"} <= set(shares), stdout
+    assert 95 <= sum(shares.values()) <= 105 and shares["SUMO step"] > 20, shares  # parts of one wall
+    stdout = _run(
+        "-m",
+        "experiments.env_profile",
+        *(
+            "--nets",
+            "grid2x2",
+            "--horizon",
+            "60",
+            "--episodes",
+            "2",
+            "--lights",
+            "random",
+            "--timing",
+            "fixed_step",
+        ),
+    )
+    assert "| signal states | " in stdout and "(4 agents)" in stdout
+
+
+def _osm_cross(path: Path) -> None:
+    """An OSM extract of two crossing two-way roads, 400 m each, signalled where they cross."""
+    nodes = {1: (52.0, 10.0), 2: (52.0, 10.006), 3: (51.998, 10.003), 4: (52.002, 10.003), 5: (52.0, 10.003)}
+    xml = ['<?xml version="1.0" encoding="UTF-8"?>', '<osm version="0.6">']
+    for node, (lat, lon) in nodes.items():
+        tag = '<tag k="highway" v="traffic_signals"/>' if node == 5 else ""
+        xml.append(f'<node id="{node}" lat="{lat}" lon="{lon}" version="1">{tag}</node>')
+    for way, refs in ((10, (1, 5, 2)), (11, (3, 5, 4))):
+        members = "".join(f'<nd ref="{r}"/>' for r in refs)
+        xml.append(f'<way id="{way}" version="1">{members}<tag k="highway" v="primary"/></way>')
+    path.write_text("\n".join([*xml, "</osm>"]))
+
+
+def test_osm_scenario_builds_a_config_the_env_runs(tmp_path):
+    import marl_tsc
+
+    osm = tmp_path / "cross.osm.xml"
+    _osm_cross(osm)
+    argv = ("--osm", str(osm), "--out", str(tmp_path / "out"), "--name", "cross", "--end", "120")
+    argv += ("--period", "4", "--min-distance", "100")
+    stdout = _run("-m", "experiments.osm_scenario", *argv)
+    assert "1 signals" in stdout, stdout
+    env = marl_tsc.parallel_env(net=tmp_path / "out" / "cross.sumocfg", horizon=120)
+    env.reset(seed=0)
+    while env.agents:
+        _, _, _, _, infos = env.step({a: 0 for a in env.agents})
+    assert len(env.possible_agents) == 1 and next(iter(infos.values()))["metrics"]["departed"] > 0
+    assert not (ROOT / "routes.rou.xml").exists()  # randomTrips wrote into --out only
+    missing = subprocess.run(
+        [sys.executable, "-m", "experiments.osm_scenario", "--osm", str(tmp_path / "nope.osm"), "--out", "x"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert missing.returncode != 0 and "nope.osm: no such file" in missing.stderr
