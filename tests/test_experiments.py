@@ -303,3 +303,18 @@ def test_osm_scenario_builds_a_config_the_env_runs(tmp_path):
         timeout=60,
     )
     assert missing.returncode != 0 and "nope.osm: no such file" in missing.stderr
+
+
+def test_the_held_out_list_refuses_a_checkout_without_its_files(tmp_path):
+    from experiments.heldout import HELD_OUT
+
+    assert len(HELD_OUT) >= 3 and all(c.end - c.begin >= 3600 for c in HELD_OUT)  # an hour each
+    out = subprocess.run(
+        [sys.executable, "-m", "experiments.heldout", "--scenarios", str(tmp_path), "--out", f"{tmp_path}/o"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode != 0 and "bologna/acosta/acosta_buslanes.net.xml is missing" in out.stderr
+    assert not list((tmp_path / "o").glob("*.sumocfg"))  # nothing half-written
