@@ -28,6 +28,8 @@ import argparse
 import time
 from collections import Counter
 
+from experiments.timers import timed
+
 PARTS = (
     "SUMO step",
     "per-second reads",
@@ -54,24 +56,14 @@ def profile(net: str, delta: int, horizon: int, episodes: int, lights: str, timi
     env = TrafficSignalEnv(net=net, demand=demand, horizon=horizon, delta=delta, timing=timing, **options)
     spent: Counter[str] = Counter()
 
-    def timed(part: str, fn):
-        def wrapper(*args, **kwargs):
-            started = time.perf_counter()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                spent[part] += time.perf_counter() - started
-
-        return wrapper
-
-    Simulation.advance = timed("advance", Simulation.advance)
-    Simulation.read_lanes = timed("lane reads", Simulation.read_lanes)
-    Simulation.set_signal_state = timed("signal states", Simulation.set_signal_state)
-    env._snapshot = timed("state", env._snapshot)
-    env._observe = timed("observation", env._observe)
-    env._reward = timed("reward", env._reward)
-    env._validate = timed("action checks", env._validate)
-    env._infos = timed("infos", env._infos)
+    Simulation.advance = timed(spent, "advance", Simulation.advance)
+    Simulation.read_lanes = timed(spent, "lane reads", Simulation.read_lanes)
+    Simulation.set_signal_state = timed(spent, "signal states", Simulation.set_signal_state)
+    env._snapshot = timed(spent, "state", env._snapshot)
+    env._observe = timed(spent, "observation", env._observe)
+    env._reward = timed(spent, "reward", env._reward)
+    env._validate = timed(spent, "action checks", env._validate)
+    env._infos = timed(spent, "infos", env._infos)
     totals: Counter[str] = Counter(dict.fromkeys(PARTS, 0.0))  # a part never called costs 0
     for episode in range(episodes):
         _, infos = env.reset(seed=0)

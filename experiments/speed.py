@@ -54,6 +54,7 @@ def measure(task: dict) -> dict:
     """One timing in this (fresh) process."""
     import numpy as np
 
+    from experiments.timers import timed
     from marl_tsc.env import TrafficSignalEnv
     from marl_tsc.scenario import is_named
     from marl_tsc.sim import SimConfig, Simulation, load_libsumo, sumo_home
@@ -67,21 +68,10 @@ def measure(task: dict) -> dict:
         from sumo_rl import SumoEnvironment
         from sumo_rl.environment import env as peer_module
 
-        peer_sumo = [0.0]  # seconds sumo-rl spends inside SUMO: its start and its steps
-
-        def inside_sumo(fn):
-            def timed(*args, **kwargs):
-                begun = time.perf_counter()
-                try:
-                    return fn(*args, **kwargs)
-                finally:
-                    peer_sumo[0] += time.perf_counter() - begun
-
-            return timed
-
+        peer_sumo: dict[str, float] = {}  # seconds sumo-rl spends inside SUMO: its start and its steps
         peer_traci = peer_module.traci  # libsumo's functions, as sumo-rl calls them
-        peer_traci.start = inside_sumo(peer_traci.start)
-        peer_traci.simulationStep = inside_sumo(peer_traci.simulationStep)
+        peer_traci.start = timed(peer_sumo, "sumo", peer_traci.start)
+        peer_traci.simulationStep = timed(peer_sumo, "sumo", peer_traci.simulationStep)
     else:
         load_libsumo()
     demand = "P1" if is_named(task["net"]) else None
@@ -129,7 +119,7 @@ def measure(task: dict) -> dict:
         simulated = peer.sim_step - begin
         wall = time.perf_counter() - start
         cpu = time.process_time() - cpu_start
-        in_sumo = peer_sumo[0]
+        in_sumo = peer_sumo.get("sumo", 0.0)
         peer.close()
         start = time.perf_counter() - wall
         cpu_start = time.process_time() - cpu
@@ -154,17 +144,8 @@ def measure(task: dict) -> dict:
             original(self, tls_id, state)
 
         Simulation.set_signal_state = record
-        starting = Simulation.start
-        loading: list[float] = []
-
-        def timed_start(self):  # the seconds SUMO spends loading the network, as raw and replay do
-            begun = time.perf_counter()
-            try:
-                return starting(self)
-            finally:
-                loading.append(time.perf_counter() - begun)
-
-        Simulation.start = timed_start
+        loading: dict[str, float] = {}  # the seconds SUMO spends loading the network, as raw and replay do
+        Simulation.start = timed(loading, "start", Simulation.start)
         rng = np.random.default_rng(task["seed"])
         _, infos = env.reset(seed=task["seed"])
         # an agent's valid actions do not change within an episode: draw among them as sumo-rl's
@@ -178,7 +159,7 @@ def measure(task: dict) -> dict:
             decisions += len(actions)
         simulated = next(iter(infos.values()))["time"] - begin
         wall = time.perf_counter() - start
-        in_sumo = env.sumo_seconds + sum(loading)
+        in_sumo = env.sumo_seconds + loading.get("start", 0.0)
         cpu = time.process_time() - cpu_start
         log.parent.mkdir(parents=True, exist_ok=True)
         log.write_text(json.dumps(shown))

@@ -29,23 +29,13 @@ def measure(task: dict) -> dict:
     """One training run in this (fresh) process, with timers around the three parts."""
     from dataclasses import replace
 
+    from experiments.timers import timed
     from marl_tsc import dqn, learner, training
     from marl_tsc.presets import load_preset
 
     spent = {"act": 0.0, "learn": 0.0}
-
-    def timed(part, fn):
-        def wrapper(*args, **kwargs):
-            start = time.perf_counter()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                spent[part] += time.perf_counter() - start
-
-        return wrapper
-
-    learner.Learner.act = timed("act", learner.Learner.act)
-    training.learn_step = timed("learn", dqn.learn_step)
+    learner.Learner.act = timed(spent, "act", learner.Learner.act)
+    training.learn_step = timed(spent, "learn", dqn.learn_step)
     spec = load_preset(task.get("preset", "robust"))
     options = {**spec.env, **({"horizon": task["horizon"]} if task["horizon"] else {})}
     config = training.TrainConfig(
