@@ -612,3 +612,10 @@ def test_the_scaling_model_replays_the_benchmarks_own_task_times(benchmark_run):
     floor = float(text.split("evaluation episode): ")[1].split(" s")[0])
     assert len(totals) == 3 and totals[0] >= totals[1] >= totals[2] >= floor - 1, text
     assert "measured: Wall time of this call" in text
+
+
+@pytest.mark.parametrize(("name", "change"), [("out", "env.observation"), ("pressure", "env.reward")])
+def test_the_above_capacity_ablations_change_one_setting_of_city(name, change):
+    base = load_preset("city")
+    variant = load_preset(ABLATION_CITIES / f"city_{name}.toml")
+    assert _preset_differences(variant, base) == {change}
