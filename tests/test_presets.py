@@ -68,9 +68,11 @@ def test_every_shipped_preset_and_ablation_file_loads():
     for preset in [*available(), *ablations]:
         loaded = load_preset(preset)
         assert loaded.episodes >= 1 and loaded.env, preset
-    # the ablation files hold only their change, on top of the preset their header names
+    # the ablation files hold only their change, on top of the preset their header names: one of
+    # the city learner's lineage (resco...) or today's `city`
     for path in ablations:
-        assert 'extends = "resco' in path.read_text(), path.name
+        text = path.read_text()
+        assert 'extends = "resco' in text or 'extends = "city"' in text, path.name
 
 
 def _options(preset) -> dict:
