@@ -232,7 +232,7 @@ def read_network(path: Path | str) -> Network:
         if source.startswith(":") and conn.get("via"):
             via_next[f"{source}_{conn.get('fromLane')}"] = conn.get("via", "")
         tls = conn.get("tl")
-        if tls is not None and tls not in rail_signals:
+        if tls is not None and not (tls in rail_signals and tls not in controlled):
             if tls not in controlled:
                 raise NetworkFileError(
                     f"{path}: a connection names traffic light {tls!r}, which has no program"
