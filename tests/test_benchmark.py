@@ -614,8 +614,16 @@ def test_the_scaling_model_replays_the_benchmarks_own_task_times(benchmark_run):
     assert "measured: Wall time of this call" in text
 
 
-@pytest.mark.parametrize(("name", "change"), [("out", "env.observation"), ("pressure", "env.reward")])
+@pytest.mark.parametrize(
+    ("name", "change"), [("out", "env.observation"), ("pressure", "env.reward"), ("gamma975", "dqn.gamma")]
+)
 def test_the_above_capacity_ablations_change_one_setting_of_city(name, change):
     base = load_preset("city")
     variant = load_preset(ABLATION_CITIES / f"city_{name}.toml")
     assert _preset_differences(variant, base) == {change}
+
+
+def test_the_pressure_ablation_with_the_longer_discount_changes_only_the_discount():
+    variant = load_preset(ABLATION_CITIES / "city_pressure_gamma975.toml")
+    assert _preset_differences(variant, load_preset(ABLATION_CITIES / "city_pressure.toml")) == {"dqn.gamma"}
+    assert variant.dqn.gamma == load_preset(ABLATION_CITIES / "city_gamma975.toml").dqn.gamma == 0.975

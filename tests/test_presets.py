@@ -69,10 +69,10 @@ def test_every_shipped_preset_and_ablation_file_loads():
         loaded = load_preset(preset)
         assert loaded.episodes >= 1 and loaded.env, preset
     # the ablation files hold only their change, on top of the preset their header names: one of
-    # the city learner's lineage (resco...) or today's `city`
+    # the city learner's lineage (resco...), today's `city` or one of its ablations (city_...)
     for path in ablations:
         text = path.read_text()
-        assert 'extends = "resco' in text or 'extends = "city"' in text, path.name
+        assert 'extends = "resco' in text or 'extends = "city' in text, path.name
 
 
 def _options(preset) -> dict:
