@@ -27,7 +27,15 @@ def test_the_docs_have_quick_blocks():
     assert len(quick_blocks()) >= 5
 
 
-@pytest.mark.parametrize(("where", "kind", "code"), quick_blocks(), ids=[b[0] for b in quick_blocks()])
+@pytest.mark.parametrize(
+    ("where", "kind", "code"),
+    # one page's blocks run in order on one worker (`--dist loadgroup`): a later block may use an
+    # earlier one's output, as getting-started's `watch` uses the model its `run` trained
+    [
+        pytest.param(*block, id=block[0], marks=pytest.mark.xdist_group(block[0].split("#")[0]))
+        for block in quick_blocks()
+    ],
+)
 def test_quick_block_runs(where, kind, code):
     if kind == "python":
         command = [sys.executable, "-c", code]
