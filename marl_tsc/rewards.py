@@ -144,3 +144,23 @@ def negative_pressure(previous: TrafficState, state: TrafficState) -> np.ndarray
     if state.outgoing_halting is None:
         raise ValueError("reward 'pressure' needs the state's outgoing_halting (built by the env)")
     return (state.outgoing_halting.sum(axis=1) - state.total_halting).astype(np.float32)
+
+
+@register_reward("pressure_backlog")
+def negative_pressure_and_backlog(previous: TrafficState, state: TrafficState) -> np.ndarray:
+    """Minus the agent's pressure and its insertion backlog after the action.
+
+    ## Reward
+    ``R_t = -(L_{t+1} + B_{t+1} - O_{t+1})``: ``pressure``'s queue in (``L``) minus queue out
+    (``O``), plus ``neg_queue_backlog``'s vehicles waiting to be inserted onto the edges of the
+    agent's lanes (``B``), at the next decision step. Units: vehicles. ``pressure`` sees a full
+    road beyond the light, ``neg_queue_backlog`` an approach starved at a network entry; this
+    reward sees both. Not the paper's reward; it can be positive.
+
+    Returns:
+        float32 array of shape (n_agents,).
+    """
+    return negative_pressure(previous, state) - state.backlog.astype(np.float32)
+
+
+negative_pressure_and_backlog.reads = ("backlog",)

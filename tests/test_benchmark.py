@@ -615,7 +615,13 @@ def test_the_scaling_model_replays_the_benchmarks_own_task_times(benchmark_run):
 
 
 @pytest.mark.parametrize(
-    ("name", "change"), [("out", "env.observation"), ("pressure", "env.reward"), ("gamma975", "dqn.gamma")]
+    ("name", "change"),
+    [
+        ("out", "env.observation"),
+        ("pressure", "env.reward"),
+        ("gamma975", "dqn.gamma"),
+        ("pressure_backlog", "env.reward"),
+    ],
 )
 def test_the_above_capacity_ablations_change_one_setting_of_city(name, change):
     base = load_preset("city")

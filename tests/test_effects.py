@@ -135,6 +135,25 @@ def test_backlog_reward_and_observation_count_the_vehicles_waiting_to_be_inserte
     )
 
 
+def test_pressure_backlog_reward_is_the_pressure_minus_the_insertion_backlog(make_env):
+    env = make_env(horizon=900, reward="pressure_backlog")
+    assert env._read_backlog, "the reward reads the backlog"
+    entries = ("N-C", "E-C", "S-C", "W-C")
+    env.reset(seed=2)
+    api, seen = env.simulation.api, 0
+    outgoing_lanes = env.network.junctions["C"].outgoing_lanes
+    while env.agents:
+        _, rewards, _, _, _ = env.step({"C": 0})  # one phase: the others spill out of the network
+        if not env.agents:
+            break
+        queues = sum(api.lane.getLastStepHaltingNumber(lane) for lane in LANES)
+        outgoing = sum(api.lane.getLastStepHaltingNumber(lane) for lane in outgoing_lanes)
+        backlog = sum(len(api.edge.getPendingVehicles(edge)) for edge in entries)
+        assert rewards["C"] == outgoing - queues - backlog
+        seen += backlog > 0
+    assert seen > 20
+
+
 def test_time_to_teleport_takes_effect(make_env):
     def teleports(seconds):
         env = make_env(horizon=400, time_to_teleport=seconds)
