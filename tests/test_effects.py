@@ -23,6 +23,7 @@ from marl_tsc.topology import read_network
 from marl_tsc.training import TrainConfig, train
 
 LANES = [f"{a}-C_{i}" for a in "NESW" for i in range(3)]
+ENTRY_EDGES = ("N-C", "E-C", "S-C", "W-C")  # the single intersection's incoming edges
 
 
 def _program_env(make_env, name, **options):
@@ -116,8 +117,7 @@ def test_waiting_reward_and_observation_are_sumos_lane_waiting_times(make_env):
 def test_backlog_reward_and_observation_count_the_vehicles_waiting_to_be_inserted(make_env):
     env = make_env(horizon=900, reward="neg_queue_backlog", observation="queue_moving_backlog_phase")
     assert env.observation_space("C").shape == (2 * 12 + 1 + 8 + 1,)
-    entries = ("N-C", "E-C", "S-C", "W-C")
-    assert env.layout.edges == entries
+    assert env.layout.edges == ENTRY_EDGES
     env.reset(seed=2)
     api, seen = env.simulation.api, 0
     while env.agents:
@@ -125,7 +125,7 @@ def test_backlog_reward_and_observation_count_the_vehicles_waiting_to_be_inserte
         if not env.agents:
             break
         queues = sum(api.lane.getLastStepHaltingNumber(lane) for lane in LANES)
-        backlog = sum(len(api.edge.getPendingVehicles(edge)) for edge in entries)
+        backlog = sum(len(api.edge.getPendingVehicles(edge)) for edge in ENTRY_EDGES)
         assert rewards["C"] == -(queues + backlog)
         assert obs["C"][24] == backlog
         seen += backlog > 0
@@ -138,7 +138,6 @@ def test_backlog_reward_and_observation_count_the_vehicles_waiting_to_be_inserte
 def test_pressure_backlog_reward_is_the_pressure_minus_the_insertion_backlog(make_env):
     env = make_env(horizon=900, reward="pressure_backlog")
     assert env._read_backlog, "the reward reads the backlog"
-    entries = ("N-C", "E-C", "S-C", "W-C")
     env.reset(seed=2)
     api, seen = env.simulation.api, 0
     outgoing_lanes = env.network.junctions["C"].outgoing_lanes
@@ -148,7 +147,7 @@ def test_pressure_backlog_reward_is_the_pressure_minus_the_insertion_backlog(mak
             break
         queues = sum(api.lane.getLastStepHaltingNumber(lane) for lane in LANES)
         outgoing = sum(api.lane.getLastStepHaltingNumber(lane) for lane in outgoing_lanes)
-        backlog = sum(len(api.edge.getPendingVehicles(edge)) for edge in entries)
+        backlog = sum(len(api.edge.getPendingVehicles(edge)) for edge in ENTRY_EDGES)
         assert rewards["C"] == outgoing - queues - backlog
         seen += backlog > 0
     assert seen > 20

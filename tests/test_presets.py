@@ -2,6 +2,7 @@
 loops and bad bases are refused with the file named."""
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -72,7 +73,9 @@ def test_every_shipped_preset_and_ablation_file_loads():
     # the city learner's lineage (resco...), today's `city` or one of its ablations (city_...)
     for path in ablations:
         text = path.read_text()
-        assert 'extends = "resco' in text or 'extends = "city' in text, path.name
+        assert re.search(
+            r'^extends = "(resco[a-z0-9_]*(\.toml)?|city|city_[a-z0-9_]+\.toml)"$', text, re.M
+        ), path.name
 
 
 def _options(preset) -> dict:
