@@ -80,6 +80,13 @@ class EnvOptions:
             standing longer than that) one vehicle of each ring jumps on along its route
             (:meth:`marl_tsc.sim.Simulation.release_ring`; metric ``released``). Every other
             vehicle still never teleports. A departure from RESCO's protocol; default False.
+        min_green: seconds of green an agent shows after changing phase before it may change
+            again (0, the default: none). Until then its ``action_mask`` holds only its current
+            phase, for every controller alike: the minimum green of field controllers. Time in
+            green excludes the yellow and red clearance; a phase the episode started with is
+            free. Under ``timing="fixed_step"`` a change shows ``delta - yellow - all-red``
+            seconds of green by the next decision, so 5 s binds at RESCO's 5-s / 2-s steps
+            (one more step) and never at its 10-s / 3-s steps on junctions without all-red.
         backend: ``"libsumo"`` (in-process, the fast path; one simulation per process),
             ``"traci"`` (SUMO in its own process: several envs in one process, slower), or
             ``"auto"`` (default): libsumo, and TraCI, with a warning, when another env of this
@@ -100,6 +107,7 @@ class EnvOptions:
     upstream: float = 0.0
     junction_id: bool = False
     release_rings: bool = False
+    min_green: float = 0.0
     backend: str = "auto"
 
     def __post_init__(self) -> None:
@@ -138,6 +146,9 @@ class EnvOptions:
             or self.upstream < 0
         ):
             raise ValueError(f"option 'upstream' must be a distance >= 0 m, got {self.upstream!r}")
+        green = self.min_green
+        if not isinstance(green, numbers.Real) or isinstance(green, bool) or green < 0:
+            raise ValueError(f"option 'min_green' must be seconds >= 0, got {self.min_green!r}")
         if not isinstance(self.junction_id, bool):
             raise TypeError(f"option 'junction_id' must be True or False, got {self.junction_id!r}")
         if not isinstance(self.release_rings, bool):
@@ -261,7 +272,8 @@ class TrafficSignalEnv(ParallelEnv):
     display or X server (:mod:`marl_tsc.drawing`).
 
     ## Infos
-    Every step, per agent: ``action_mask``, ``phase`` (index of the current green; -1 while a
+    Every step, per agent: ``action_mask`` (under option ``min_green``, only the current phase
+    while its minimum green runs), ``phase`` (index of the current green; -1 while a
     SUMO program runs the lights), ``time`` (simulation seconds).
 
     ## Arguments
@@ -279,7 +291,7 @@ class TrafficSignalEnv(ParallelEnv):
     - options of :class:`EnvOptions`: ``delta``, ``yellow``, ``horizon``, ``phases``,
       ``observation``, ``reward``, ``time_to_teleport``, ``sumo_args``, ``sumo_program``,
       ``additional_files``, ``timing``, ``upstream``, ``junction_id``, ``release_rings``,
-      ``backend``.
+      ``min_green``, ``backend``.
 
     libsumo holds one simulation per process: at most one env per process can be between reset
     and the end of its episode (a second raises :class:`marl_tsc.sim.SimulationAlreadyRunning`).
@@ -389,6 +401,7 @@ class TrafficSignalEnv(ParallelEnv):
         # "vehicles"): what its delay came from, with the departure delay alone; {} before one ends
         self.last_trip_totals: dict[str, float] = {}
         self._machines: dict[str, PhaseMachine] = {}
+        self._held: dict[str, int] = {}  # agent -> the phase its minimum green holds
         self._state: TrafficState | None = None
         self._reading: LaneReading | None = None
         self._metrics: EpisodeMetrics | None = None
@@ -634,10 +647,12 @@ class TrafficSignalEnv(ParallelEnv):
             extra = sorted(set(actions) - set(self.agents))
             raise ValueError(f"actions for unknown agents {extra}; agents are {self.agents}")
         chosen = []
+        held = self._held
         for agent in self.agents:
             value = actions[agent]
             valid = self._valid[agent]
-            if type(value) is int and 0 <= value < len(valid) and valid[value]:
+            plain = type(value) is int and 0 <= value < len(valid) and valid[value]
+            if plain and held.get(agent, value) == value:
                 chosen.append(value)  # the common case: a valid plain int
                 continue
             if isinstance(value, np.ndarray) and value.shape == ():
@@ -649,6 +664,12 @@ class TrafficSignalEnv(ParallelEnv):
             if not (0 <= value < self.action_spaces[agent].n) or not self._masks[agent][value]:
                 valid = np.flatnonzero(self._masks[agent]).tolist()
                 raise ValueError(f"action {value} for agent {agent!r} is outside its action space {valid}")
+            if held.get(agent, value) != value:
+                raise ValueError(
+                    f"action {value} for agent {agent!r}: its phase {held[agent]} has shown less than "
+                    f"min_green={self.options.min_green} s of green, so its action_mask allows "
+                    f"only {held[agent]}"
+                )
             chosen.append(int(value))
         return chosen
 
@@ -699,9 +720,26 @@ class TrafficSignalEnv(ParallelEnv):
 
     def _infos(self) -> dict[str, dict]:
         time = self._reading.time if self._reading is not None else 0.0
-        return {
+        self._held = self._in_min_green()
+        infos = {
             a: {"action_mask": self._masks[a].copy(), "phase": phase, "time": time}
             for a, phase in zip(self.agents, self._phases_shown(), strict=True)
+        }
+        for agent, phase in self._held.items():
+            mask = infos[agent]["action_mask"]
+            mask[:] = 0
+            mask[phase] = 1
+        return infos
+
+    def _in_min_green(self) -> dict[str, int]:
+        """Agent -> its current phase, for the agents whose minimum green (option ``min_green``)
+        still runs: they changed phase and have shown less than ``min_green`` s of it since."""
+        if self.options.min_green <= 0 or self.options.sumo_program is not None:
+            return {}
+        return {
+            a: m.current
+            for a in self.agents
+            if (m := self._machines[a]).changed and m.time_in_phase < self.options.min_green
         }
 
     def _phases_shown(self) -> list[int]:

@@ -71,13 +71,23 @@ from marl_tsc.replay_store import (
     write_segment,
 )
 
-MODEL_OPTIONS = ("observation", "reward", "delta", "yellow", "phases", "timing", "upstream", "junction_id")
+MODEL_OPTIONS = (
+    "observation",
+    "reward",
+    "delta",
+    "yellow",
+    "phases",
+    "timing",
+    "upstream",
+    "junction_id",
+    "min_green",
+)
 """Env options a trained model depends on: what it sees, what it was rewarded for, how long its
 decisions last (and with which timing) and which phases its actions mean (the padding is in the
-checkpoint's shape). A checkpoint written before ``timing``, ``upstream`` and ``junction_id``
-existed was trained with ``"paper"``, 0 and False."""
+checkpoint's shape). A checkpoint written before ``timing``, ``upstream``, ``junction_id`` and
+``min_green`` existed was trained with ``"paper"``, 0, False and 0."""
 
-ADDED_OPTIONS = {"timing": "paper", "upstream": 0.0, "junction_id": False}
+ADDED_OPTIONS = {"timing": "paper", "upstream": 0.0, "junction_id": False, "min_green": 0.0}
 """MODEL_OPTIONS added after checkpoints were first written, with the value every earlier model
 was trained with; a model's identity leaves them out at that value, so it does not change."""
 

@@ -165,7 +165,9 @@ class PhaseMachine:
         n_links: length of the signal state string.
         initial: index of the phase shown at the start.
 
-    Time in phase counts seconds since the current green began (yellow excluded).
+    Time in phase counts seconds since the current green began (yellow excluded); ``changed``
+    is True once the machine has switched to another phase (False for the initial phase, which
+    no minimum green holds).
     """
 
     def __init__(self, phases: tuple[Phase, ...], n_links: int, initial: int = 0) -> None:
@@ -180,11 +182,13 @@ class PhaseMachine:
         }
         self.current = initial
         self.time_in_phase = 0.0
+        self.changed = False
 
     def reset(self, initial: int = 0) -> str:
         """Back to ``initial``; returns its green state."""
         self.current = initial
         self.time_in_phase = 0.0
+        self.changed = False
         return self._green_states[initial]
 
     def yellow(self, action: int) -> str | None:
@@ -204,6 +208,7 @@ class PhaseMachine:
         if action != self.current:
             self.current = action
             self.time_in_phase = 0.0
+            self.changed = True
         return self._green_states[action]
 
     def tick(self, seconds: float) -> None:

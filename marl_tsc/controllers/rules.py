@@ -12,8 +12,10 @@ from marl_tsc.controllers.base import Controller, ControllerError
 from marl_tsc.state import feeding_lanes, upstream_feeds
 
 
-def _choose(scores: np.ndarray, current: int) -> int:
-    """Highest score; the current phase wins ties (no needless yellow), then the lowest index."""
+def _choose(scores: np.ndarray, current: int, mask: np.ndarray) -> int:
+    """Highest score among the phases ``mask`` allows (env option ``min_green`` may allow only
+    the current one); the current phase wins ties (no needless yellow), then the lowest index."""
+    scores = np.where(mask[: len(scores)] > 0, scores, -np.inf)
     best = scores.max()
     if scores[current] >= best - 1e-9:
         return current
@@ -63,7 +65,10 @@ class _PhaseScorer(Controller):
 
     def act(self, observations: dict[str, np.ndarray], infos: dict[str, dict]) -> dict[str, int]:
         values = self._values()
-        return {a: _choose(self._weights[a] @ values, infos[a]["phase"]) for a in observations}
+        return {
+            a: _choose(self._weights[a] @ values, infos[a]["phase"], infos[a]["action_mask"])
+            for a in observations
+        }
 
 
 class MaxPressure(_PhaseScorer):
@@ -180,7 +185,7 @@ class MaxWave(_PhaseScorer):
             if phase >= 0 and held < self.min_green:
                 actions[agent] = phase  # not yet its minimum green
             else:
-                actions[agent] = _choose(self._weights[agent] @ values, phase)
+                actions[agent] = _choose(self._weights[agent] @ values, phase, infos[agent]["action_mask"])
         return actions
 
 
