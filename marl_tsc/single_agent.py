@@ -23,6 +23,12 @@ The last step's ``info["metrics"]`` holds the episode metrics of :mod:`marl_tsc.
 key is not ``"episode"``, which Gymnasium's ``RecordEpisodeStatistics`` and Stable-Baselines3's
 monitors write as ``{"r", "l", "t"}``.
 
+## Action masks
+``info["action_mask"]`` and :meth:`SingleJunctionEnv.action_masks` (sb3-contrib's
+``MaskablePPO`` reads the latter) give the valid phases: all of them, except under env option
+``min_green``, where a phase held for its minimum green is the only one. An action outside the
+mask raises ValueError.
+
 ## Arguments
 Those of :class:`~marl_tsc.env.TrafficSignalEnv` (``net``, ``demand``, ``seed``,
 ``route_files``, ``render_mode``, env options). A scenario with several junctions is refused:
@@ -56,6 +62,7 @@ class SingleJunctionEnv(gymnasium.Env):
         self.observation_space = self.env.observation_space(self.agent)
         self.action_space = self.env.action_space(self.agent)
         self.render_mode = self.env.render_mode
+        self._mask = np.ones(self.action_space.n, dtype=np.int8)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
@@ -70,7 +77,12 @@ class SingleJunctionEnv(gymnasium.Env):
     def _info(self, infos: dict[str, dict]) -> dict:
         info = dict(infos[self.agent])
         info.pop("episode", None)  # wrappers (SB3's Monitor, RecordEpisodeStatistics) write their own
+        self._mask = info["action_mask"]
         return info
+
+    def action_masks(self) -> np.ndarray:
+        """The valid actions now, bool, shape (n,): the last info's ``action_mask``."""
+        return self._mask.astype(bool)
 
     def render(self) -> np.ndarray | None:
         return self.env.render()

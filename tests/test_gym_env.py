@@ -32,6 +32,21 @@ def test_the_last_info_holds_metrics_not_episode():
     assert "episode" not in info and info["metrics"]["seconds"] == 60
 
 
+def test_action_masks_follow_the_minimum_green():
+    """sb3-contrib's MaskablePPO reads ``action_masks()``: under ``min_green`` a change holds
+    the new phase alone for one 5-s step, then every phase is valid again."""
+    env = marl_tsc.gym_env(net="single", horizon=60, timing="fixed_step", delta=5, yellow=2, min_green=5.0)
+    _, info = env.reset(seed=0)
+    assert env.action_masks().all() and info["action_mask"].all()
+    env.step(1)
+    assert env.action_masks().tolist() == [False, True, *[False] * 6]
+    with pytest.raises(ValueError, match="min_green"):
+        env.step(0)
+    env.step(1)
+    assert env.action_masks().all()
+    env.close()
+
+
 def test_a_network_of_several_junctions_is_refused():
     with pytest.raises(
         ValueError, match=r"gym_env needs a scenario with one controlled junction; grid2x2/P1 has 4"
