@@ -615,18 +615,22 @@ def test_the_scaling_model_replays_the_benchmarks_own_task_times(benchmark_run):
 
 
 @pytest.mark.parametrize(
-    ("name", "change"),
+    ("name", "base", "change"),
     [
-        ("out", "env.observation"),
-        ("pressure", "env.reward"),
-        ("gamma975", "dqn.gamma"),
-        ("pressure_backlog", "env.reward"),
+        ("out", "resco_city_release_backlog", "env.observation"),
+        ("pressure", "resco_city_release_backlog", "env.reward"),
+        ("gamma975", "resco_city_release_backlog", "dqn.gamma"),
+        ("pressure_backlog", "resco_city_release_backlog", "env.reward"),
+        ("min_green", "resco_city_release_backlog", "env.min_green"),
+        ("pressure_min_green", "city_min_green", "env.reward"),
+        ("min_green_ep200", "city_min_green", "episodes"),
     ],
 )
-def test_the_above_capacity_ablations_change_one_setting_of_city(name, change):
-    base = load_preset("city")
+def test_the_above_capacity_ablations_change_one_setting_of_city(name, base, change):
+    """Each changes one setting of the `city` it was measured against: the one before its
+    minimum green (``resco_city_release_backlog``) or the one with it (``city_min_green``)."""
     variant = load_preset(ABLATION_CITIES / f"city_{name}.toml")
-    assert _preset_differences(variant, base) == {change}
+    assert _preset_differences(variant, load_preset(ABLATION_CITIES / f"{base}.toml")) == {change}
 
 
 def test_the_pressure_ablation_with_the_longer_discount_changes_only_the_discount():
