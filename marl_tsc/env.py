@@ -209,7 +209,8 @@ class TrafficSignalEnv(ParallelEnv):
 
     - ``"own"`` (the default, PettingZoo's contract): ``Discrete(n)`` where ``n`` is the number
       of the agent's own phases, so every action inside ``action_space(agent)`` is valid;
-      ``infos[agent]["action_mask"]`` (int8, shape (n,)) is all ones.
+      ``infos[agent]["action_mask"]`` (int8, shape (n,)) is all ones (except under option
+      ``min_green``, which holds a changed phase alone for its minimum green).
     - ``"padded"`` (the shared view, for one policy over every junction: the shared DQN,
       SuperSuit, TorchRL, BenchMARL, RLlib with a shared policy): ``Discrete(max_actions)`` for
       every agent, where ``max_actions`` is the largest junction's number of phases;
