@@ -27,7 +27,7 @@ from marl_tsc.signal import (
     junction_phases,
 )
 from marl_tsc.sim import BACKENDS, LaneReading, SimConfig, Simulation, libsumo_busy
-from marl_tsc.state import AgentLayout, TrafficState
+from marl_tsc.state import NEAR_METRES, AgentLayout, TrafficState
 from marl_tsc.topology import read_network
 
 TIMINGS = ("paper", "fixed_step")
@@ -378,6 +378,8 @@ class TrafficSignalEnv(ParallelEnv):
         self._read_waiting = "waiting" in reads  # one more read per lane, only when used
         self._read_backlog = "backlog" in reads  # one more read per watched edge, only when used
         self._backlog: np.ndarray | None = None
+        self._read_near = "near" in reads  # one more read per vehicle on a watched lane, only when used
+        self._near: np.ndarray | None = None
         observation_space = self._observe.space()
         self.observation_spaces = {a: observation_space for a in self.possible_agents}
         self.action_spaces_view = action_spaces
@@ -692,16 +694,19 @@ class TrafficSignalEnv(ParallelEnv):
 
     def _read_traffic(self) -> None:
         """Read the traffic at a decision step: every watched lane (and their waiting times when
-        used), and the insertion backlog on the agents' edges when used."""
+        used), the insertion backlog on the agents' edges and the vehicles near each lane's end
+        when used."""
         self._reading = self._sim.read_lanes(self._read_waiting)
         self._backlog = self._sim.read_backlog(self.layout.edges) if self._read_backlog else None
+        self._near = self._sim.vehicles_near_end(NEAR_METRES) if self._read_near else None
 
     def _snapshot(self) -> TrafficState:
         machines = self._machines.values()
         reading = self._reading
         backlog = None if self._backlog is None else self.layout.edge_rows @ self._backlog.astype(np.float32)
-        read = (reading.halting, reading.vehicles) + (() if reading.waiting is None else (reading.waiting,))
-        rows, outgoing = self.layout.gather_stack(*read)
+        optional = [values for values in (reading.waiting, self._near) if values is not None]
+        rows, outgoing = self.layout.gather_stack(reading.halting, reading.vehicles, *optional)
+        extra = iter(rows[2:])
         return TrafficState(
             time=reading.time,
             halting=rows[0],
@@ -710,9 +715,10 @@ class TrafficSignalEnv(ParallelEnv):
             time_in_phase=np.fromiter(
                 (m.time_in_phase for m in machines), dtype=np.float32, count=len(machines)
             ),
-            waiting=None if reading.waiting is None else rows[2],
+            waiting=None if reading.waiting is None else next(extra),
             outgoing_halting=outgoing,
             backlog=backlog,
+            near=None if self._near is None else next(extra),
         )
 
     def _observations(self, state: TrafficState) -> dict[str, np.ndarray]:

@@ -294,6 +294,41 @@ class QueueMovingBacklogAndPhaseObservation(QueueMovingAndPhaseObservation):
         return np.concatenate([base[:, :lanes], state.backlog[:, None], base[:, lanes:]], axis=1)
 
 
+@register_observation("queue_moving_near_phase")
+class QueueMovingNearAndPhaseObservation(QueueMovingAndPhaseObservation):
+    """``queue_moving_phase`` with the vehicles near each stop line.
+
+    ## Description
+    After the halting and moving vehicles per lane, the vehicles (halting or moving) whose front
+    is at most :data:`marl_tsc.state.NEAR_METRES` (100 m) before the end of each lane
+    (:attr:`marl_tsc.state.TrafficState.near`): on a long lane, the platoon that reaches the
+    stop line within a green, which a whole-lane count mixes with vehicles far away. It is what
+    max_wave counts with its range. Then the phase and its time in green.
+
+    ## Observation Space
+    ``Box(0, inf, shape=(3 * max_lanes + max_actions + 1,), float32)``.
+
+    | index                             | meaning                                      | unit     |
+    |-----------------------------------|----------------------------------------------|----------|
+    | 0 .. max_lanes-1                  | halting vehicles per incoming lane           | vehicles |
+    | max_lanes .. 2*max_lanes-1        | moving vehicles per incoming lane            | vehicles |
+    | 2*max_lanes .. 3*max_lanes-1      | vehicles within 100 m of the lane's end      | vehicles |
+    | 3*max_lanes .. +max_actions-1     | 1 for the current phase, else 0              | -        |
+    | last                              | time in the current green / 60               | minutes  |
+    """
+
+    reads = ("near",)
+
+    def space(self) -> spaces.Box:
+        width = 3 * self.layout.max_lanes + self.layout.max_actions + 1
+        return spaces.Box(0.0, np.inf, shape=(width,), dtype=np.float32)
+
+    def __call__(self, state: TrafficState) -> np.ndarray:
+        base = super().__call__(state)
+        lanes = 2 * self.layout.max_lanes
+        return np.concatenate([base[:, :lanes], state.near.astype(np.float32), base[:, lanes:]], axis=1)
+
+
 @register_observation("queue_moving_out_phase")
 class QueueMovingOutAndPhaseObservation(QueueMovingAndPhaseObservation):
     """``queue_moving_phase`` with the halting vehicles on each outgoing lane.

@@ -13,6 +13,10 @@ import numpy as np
 
 from marl_tsc.topology import Network, SignalJunction
 
+NEAR_METRES = 100.0
+"""How far before a lane's end :attr:`TrafficState.near` counts vehicles, metres: the range
+tuned max_wave chose on RESCO's grid4x4 and arterial4x4 (docs/ablation.md)."""
+
 
 @dataclass(frozen=True, eq=False)
 class AgentLayout:
@@ -251,6 +255,10 @@ class TrafficState:
             the agent's lanes (:meth:`marl_tsc.sim.Simulation.read_backlog`): the queue at a
             network entry that has spilled out of the network; None unless the observation or
             reward reads it (``reads = ("backlog",)``).
+        near: shape (n_agents, max_lanes), float32; vehicles, halting or moving, whose front is
+            at most :data:`NEAR_METRES` before the end of each lane of the agent (its stop line,
+            for an incoming lane; :meth:`marl_tsc.sim.Simulation.vehicles_near_end`), zero in
+            padding; None unless the observation or reward reads it (``reads = ("near",)``).
     """
 
     time: float
@@ -261,6 +269,7 @@ class TrafficState:
     waiting: np.ndarray | None = None
     outgoing_halting: np.ndarray | None = None
     backlog: np.ndarray | None = None
+    near: np.ndarray | None = None
 
     @property
     def total_halting(self) -> np.ndarray:

@@ -626,6 +626,7 @@ def test_the_scaling_model_replays_the_benchmarks_own_task_times(benchmark_run):
         ("min_green_ep200", "city_min_green", "episodes"),
         ("min_green_lr3e-4", "city_min_green", "dqn.learning_rate"),
         ("pressure_backlog_min_green", "city_min_green", "env.reward"),
+        ("near", "city_min_green", "env.observation"),
     ],
 )
 def test_the_above_capacity_ablations_change_one_setting_of_city(name, base, change):
