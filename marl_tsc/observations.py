@@ -225,8 +225,27 @@ class QueueMovingPhaseDemandObservation(QueueMovingAndPhaseObservation):
         return np.concatenate([base, halting, moving], axis=1)
 
 
+class _ThirdLaneBlockObservation(QueueMovingAndPhaseObservation):
+    """``queue_moving_phase`` with one more per-lane block after the moving vehicles: the
+    subclass's :meth:`lane_block`, shape (n_agents, max_lanes). Observation space
+    ``Box(0, inf, shape=(3 * max_lanes + max_actions + 1,), float32)``."""
+
+    def lane_block(self, state: TrafficState) -> np.ndarray:
+        raise NotImplementedError
+
+    def space(self) -> spaces.Box:
+        width = 3 * self.layout.max_lanes + self.layout.max_actions + 1
+        return spaces.Box(0.0, np.inf, shape=(width,), dtype=np.float32)
+
+    def __call__(self, state: TrafficState) -> np.ndarray:
+        base = super().__call__(state)
+        lanes = 2 * self.layout.max_lanes
+        block = self.lane_block(state).astype(np.float32)
+        return np.concatenate([base[:, :lanes], block, base[:, lanes:]], axis=1)
+
+
 @register_observation("queue_moving_wait_phase")
-class QueueMovingWaitAndPhaseObservation(QueueMovingAndPhaseObservation):
+class QueueMovingWaitAndPhaseObservation(_ThirdLaneBlockObservation):
     """``queue_moving_phase`` with each incoming lane's waiting time.
 
     ## Description
@@ -248,15 +267,8 @@ class QueueMovingWaitAndPhaseObservation(QueueMovingAndPhaseObservation):
 
     reads = ("waiting",)
 
-    def space(self) -> spaces.Box:
-        width = 3 * self.layout.max_lanes + self.layout.max_actions + 1
-        return spaces.Box(0.0, np.inf, shape=(width,), dtype=np.float32)
-
-    def __call__(self, state: TrafficState) -> np.ndarray:
-        base = super().__call__(state)
-        lanes = 2 * self.layout.max_lanes
-        wait = (state.waiting / 60.0).astype(np.float32)
-        return np.concatenate([base[:, :lanes], wait, base[:, lanes:]], axis=1)
+    def lane_block(self, state: TrafficState) -> np.ndarray:
+        return state.waiting / 60.0
 
 
 @register_observation("queue_moving_backlog_phase")
@@ -295,7 +307,7 @@ class QueueMovingBacklogAndPhaseObservation(QueueMovingAndPhaseObservation):
 
 
 @register_observation("queue_moving_near_phase")
-class QueueMovingNearAndPhaseObservation(QueueMovingAndPhaseObservation):
+class QueueMovingNearAndPhaseObservation(_ThirdLaneBlockObservation):
     """``queue_moving_phase`` with the vehicles near each stop line.
 
     ## Description
@@ -319,14 +331,8 @@ class QueueMovingNearAndPhaseObservation(QueueMovingAndPhaseObservation):
 
     reads = ("near",)
 
-    def space(self) -> spaces.Box:
-        width = 3 * self.layout.max_lanes + self.layout.max_actions + 1
-        return spaces.Box(0.0, np.inf, shape=(width,), dtype=np.float32)
-
-    def __call__(self, state: TrafficState) -> np.ndarray:
-        base = super().__call__(state)
-        lanes = 2 * self.layout.max_lanes
-        return np.concatenate([base[:, :lanes], state.near.astype(np.float32), base[:, lanes:]], axis=1)
+    def lane_block(self, state: TrafficState) -> np.ndarray:
+        return state.near
 
 
 @register_observation("queue_moving_out_phase")

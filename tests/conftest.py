@@ -75,6 +75,23 @@ def make_env():
         env.close()
 
 
+def two_standing_pairs(tmp_path: Path, make_env, **options):
+    """The paper intersection with no demand and four standing vehicles (150-m lanes): two
+    10-20 m before the east stop line, two 130-140 m before the north one. Returns ``(env,
+    infos)`` after one simulation step."""
+    empty = tmp_path / "none.rou.xml"
+    empty.write_text("<routes/>")
+    env = make_env(net=str(SINGLE / "single.net.xml"), route_files=[str(empty)], horizon=60, **options)
+    _, infos = env.reset(seed=0)
+    api = env.simulation.api
+    api.route.add("ew", ["E-C", "C-W"])
+    api.route.add("ns", ["N-C", "C-S"])
+    for vid, route, position in (("e1", "ew", 140), ("e2", "ew", 130), ("n1", "ns", 10), ("n2", "ns", 20)):
+        api.vehicle.add(vid, route, departLane="1", departPos=str(position), departSpeed="0")
+    env.simulation.step()
+    return env, infos
+
+
 @pytest.fixture
 def stepwise(monkeypatch):
     """Every simulation advances through ``Simulation.step``, once per second, so that a test can

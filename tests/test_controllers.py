@@ -18,7 +18,7 @@ from marl_tsc.scenario import resolve
 from marl_tsc.signal import paper_phases
 from marl_tsc.sim import LaneReading, Simulation
 from marl_tsc.topology import read_network
-from tests.conftest import SINGLE
+from tests.conftest import SINGLE, two_standing_pairs
 
 
 def _env_for(name, make_env, demand="P1", route_files=None, **options):
@@ -250,16 +250,7 @@ def test_max_wave_counts_vehicles_within_its_range_and_the_current_phase_wins_ti
     north one (150-m lanes, no other traffic). Within 50 m only the east ones count: the EW phase
     wins; over the whole lane it is 2 against 2 and the current phase (NS) stays; a minimum green
     keeps the current phase too."""
-    empty = tmp_path / "none.rou.xml"
-    empty.write_text("<routes/>")
-    env = make_env(net=str(SINGLE / "single.net.xml"), route_files=[str(empty)], horizon=60)
-    _, infos = env.reset(seed=0)
-    api = env.simulation.api
-    api.route.add("ew", ["E-C", "C-W"])
-    api.route.add("ns", ["N-C", "C-S"])
-    for vid, route, position in (("e1", "ew", 140), ("e2", "ew", 130), ("n1", "ns", 10), ("n2", "ns", 20)):
-        api.vehicle.add(vid, route, departLane="1", departPos=str(position), departSpeed="0")
-    env.simulation.step()
+    env, infos = two_standing_pairs(tmp_path, make_env)
     assert infos["C"]["phase"] == 0  # NS_through
     phases = [p.name for p in env.phases["C"]]
     assert phases[:2] == ["NS_through", "EW_through"]

@@ -6,28 +6,18 @@ from __future__ import annotations
 import numpy as np
 
 from marl_tsc.state import NEAR_METRES
-from tests.conftest import SINGLE
+from tests.conftest import two_standing_pairs
 
 
-def _placed(tmp_path, make_env, **options):
-    """Two vehicles 10-20 m before the east stop line, two 130-140 m before the north one."""
-    empty = tmp_path / "none.rou.xml"
-    empty.write_text("<routes/>")
-    env = make_env(net=str(SINGLE / "single.net.xml"), route_files=[str(empty)], horizon=60, **options)
-    env.reset(seed=0)
-    api = env.simulation.api
-    api.route.add("ew", ["E-C", "C-W"])
-    api.route.add("ns", ["N-C", "C-S"])
-    for vid, route, position in (("e1", "ew", 140), ("e2", "ew", 130), ("n1", "ns", 10), ("n2", "ns", 20)):
-        api.vehicle.add(vid, route, departLane="1", departPos=str(position), departSpeed="0")
-    env.simulation.step()
+def _state(tmp_path, make_env, **options):
+    env, _ = two_standing_pairs(tmp_path, make_env, **options)
     env._read_traffic()
     return env, env._snapshot()
 
 
 def test_near_counts_the_vehicles_within_100_m_of_the_stop_line_only(tmp_path, make_env):
     assert NEAR_METRES == 100.0
-    env, state = _placed(tmp_path, make_env, observation="queue_moving_near_phase")
+    env, state = _state(tmp_path, make_env, observation="queue_moving_near_phase")
     row = {env.layout.lanes[index]: k for k, index in enumerate(env.layout.lane_index[0])}
     assert state.vehicles[0, row["E-C_1"]] == 2 and state.vehicles[0, row["N-C_1"]] == 2
     assert state.near[0, row["E-C_1"]] == 2, "10-20 m before the stop line: within range"
@@ -42,5 +32,5 @@ def test_near_counts_the_vehicles_within_100_m_of_the_stop_line_only(tmp_path, m
 
 
 def test_near_is_read_only_when_asked_for(tmp_path, make_env):
-    env, state = _placed(tmp_path, make_env)
+    env, state = _state(tmp_path, make_env)
     assert not env._read_near and state.near is None
