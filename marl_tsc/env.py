@@ -380,6 +380,7 @@ class TrafficSignalEnv(ParallelEnv):
         self._backlog: np.ndarray | None = None
         self._read_near = "near" in reads  # one more read per vehicle on a watched lane, only when used
         self._near: np.ndarray | None = None
+        self._near_lanes = np.unique(self.layout.lane_index[self.layout.lane_mask])  # agents' rows only
         observation_space = self._observe.space()
         self.observation_spaces = {a: observation_space for a in self.possible_agents}
         self.action_spaces_view = action_spaces
@@ -698,7 +699,7 @@ class TrafficSignalEnv(ParallelEnv):
         when used."""
         self._reading = self._sim.read_lanes(self._read_waiting)
         self._backlog = self._sim.read_backlog(self.layout.edges) if self._read_backlog else None
-        self._near = self._sim.vehicles_near_end(NEAR_METRES) if self._read_near else None
+        self._near = self._sim.vehicles_near_end(NEAR_METRES, self._near_lanes) if self._read_near else None
 
     def _snapshot(self) -> TrafficState:
         machines = self._machines.values()

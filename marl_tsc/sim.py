@@ -508,13 +508,15 @@ class Simulation:
             waits = np.fromiter(map(calls.lane_waiting, lanes), dtype=np.float64, count=len(lanes))
         return LaneReading(time=self.time(), halting=halting, vehicles=vehicles, waiting=waits)
 
-    def vehicles_near_end(self, metres: float) -> np.ndarray:
+    def vehicles_near_end(self, metres: float, only: np.ndarray | None = None) -> np.ndarray:
         """Vehicles on every lane of ``config.lanes`` whose front is at most ``metres`` before
         the lane's end (its stop line, for an incoming lane), halting or moving, shape
-        (len(lanes),), int64: what a detector of that length at the stop line counts."""
+        (len(lanes),), int64: what a detector of that length at the stop line counts. ``only``:
+        the indices of the lanes to count (default: all); the others read 0, unread."""
         lane, vehicle = self._api().lane, self._api().vehicle
         counts = np.zeros(len(self.config.lanes), dtype=np.int64)
-        for i, lane_id in enumerate(self.config.lanes):
+        for i in range(len(self.config.lanes)) if only is None else only:
+            lane_id = self.config.lanes[i]
             start = lane.getLength(lane_id) - metres
             counts[i] = sum(vehicle.getLanePosition(v) >= start for v in lane.getLastStepVehicleIDs(lane_id))
         return counts
