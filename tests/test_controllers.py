@@ -266,3 +266,20 @@ def test_max_wave_counts_vehicles_within_its_range_and_the_current_phase_wins_ti
     assert choice(range_m=50, min_green=30) == 0  # green for 0 s of its 30
     with pytest.raises(ControllerError, match="range_m must be metres > 0"):
         make_controller("max_wave", range_m=0)
+
+
+def test_max_wave_reads_only_the_lanes_its_phases_serve(tmp_path, make_env, monkeypatch):
+    """The range count is a TraCI call per vehicle; max_wave asks for its junctions' incoming
+    lanes only, not the outgoing lanes the env also watches."""
+    env, infos = two_standing_pairs(tmp_path, make_env)
+    asked = []
+    count = env.simulation.vehicles_near_end
+    monkeypatch.setattr(
+        env.simulation, "vehicles_near_end", lambda m, only=None: asked.append(only) or count(m, only)
+    )
+    controller = make_controller("max_wave", range_m=50)
+    controller.reset(env, 0)
+    assert controller.act({"C": None}, infos)["C"] == 1
+    incoming = env.layout.lanes[: env.layout.n_incoming]
+    assert [env.layout.lanes[i] for i in asked[0]] == list(incoming)
+    assert len(incoming) < len(env.layout.lanes)

@@ -164,6 +164,8 @@ class MaxWave(_PhaseScorer):
     def reset(self, env: Any, seed: int) -> None:
         super().reset(env, seed)
         self._green_since: dict[str, tuple[int, float]] = {}
+        weighted = np.any([w.any(axis=0) for w in self._weights.values()], axis=0)
+        self._counted = np.flatnonzero(weighted)  # lanes some phase's weights use; others unread
 
     def _fill(self, row: np.ndarray, green: frozenset[int], junction: Any, position: dict) -> None:
         for lane in {junction.link_at[index].from_lane for index in green}:
@@ -172,7 +174,7 @@ class MaxWave(_PhaseScorer):
     def _values(self) -> np.ndarray:
         if self.range_m is None:
             return self.env.reading.vehicles.astype(float)
-        return self.env.simulation.vehicles_near_end(self.range_m).astype(float)
+        return self.env.simulation.vehicles_near_end(self.range_m, self._counted).astype(float)
 
     def act(self, observations: dict[str, np.ndarray], infos: dict[str, dict]) -> dict[str, int]:
         values = self._values()
