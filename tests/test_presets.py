@@ -111,17 +111,20 @@ def test_the_presets_command(capsys):
 
 
 def test_city_is_the_learner_it_was_measured_as():
-    """Preset ``city`` resolves to the same settings as the ablation's ``city_min_green.toml``,
-    the name under which its results were measured; that is ``resco_city_release_backlog.toml``
-    (``city`` before 2026-12-25, the base of the ablations measured against it) with a minimum
-    green alone."""
+    """Preset ``city`` resolves to the same settings as the ablation's ``city_near.toml``, the
+    name under which its results were measured; that is ``city_min_green.toml`` (``city`` until
+    2026-12-25's adoption of the near counts) with the observation alone, and that in turn
+    ``resco_city_release_backlog.toml`` (the base of the earlier ablations) with a minimum green."""
     city = load_preset("city")
-    measured = load_preset(ABLATION_CITIES / "city_min_green.toml")
+    measured = load_preset(ABLATION_CITIES / "city_near.toml")
     assert _options(city) == _options(measured) and city.dqn == measured.dqn
     assert [getattr(city, k) for k in TRAIN_KEYS] == [getattr(measured, k) for k in TRAIN_KEYS]
     assert city.bases == (PRESETS_DIR / "resco.toml",)
-    before = load_preset(ABLATION_CITIES / "resco_city_release_backlog.toml")
-    assert _options(city) == {**_options(before), "min_green": 5.0} and city.dqn == before.dqn
+    before = load_preset(ABLATION_CITIES / "city_min_green.toml")
+    assert _options(city) == {**_options(before), "observation": "queue_moving_near_phase"}
+    assert city.dqn == before.dqn
+    older = load_preset(ABLATION_CITIES / "resco_city_release_backlog.toml")
+    assert _options(before) == {**_options(older), "min_green": 5.0} and before.dqn == older.dqn
 
 
 def test_a_purpose_must_be_a_string(tmp_path):
