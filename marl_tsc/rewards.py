@@ -123,6 +123,31 @@ def negative_queue_and_backlog(previous: TrafficState, state: TrafficState) -> n
 negative_queue_and_backlog.reads = ("backlog",)
 
 
+BACKLOG_CAP = 10.0  # vehicles: the most of an agent's insertion backlog ``neg_queue_capped_backlog`` counts
+
+
+@register_reward("neg_queue_capped_backlog")
+def negative_queue_and_capped_backlog(previous: TrafficState, state: TrafficState) -> np.ndarray:
+    """Minus the total queue and the insertion backlog, counted up to :data:`BACKLOG_CAP`.
+
+    ## Reward
+    ``R_t = -(L_{t+1} + min(B_{t+1}, 10))``: ``neg_queue_backlog`` with its backlog ``B`` (the
+    vehicles waiting to be inserted onto the edges of the agent's lanes) counted up to 10
+    vehicles. Units: vehicles. A starved entry still costs more than a full lane, so the agent
+    learns to serve it before its backlog builds. Where demand exceeds what the network can
+    take, every entry's backlog grows past the cap whatever the agent does; a constant then
+    replaces a term that dwarfs the queues and that no action can shrink. Not the paper's reward.
+
+    Returns:
+        float32 array of shape (n_agents,).
+    """
+    del previous
+    return (-(state.total_halting + np.minimum(state.backlog, BACKLOG_CAP))).astype(np.float32)
+
+
+negative_queue_and_capped_backlog.reads = ("backlog",)
+
+
 @register_reward("pressure")
 def negative_pressure(previous: TrafficState, state: TrafficState) -> np.ndarray:
     """Minus the agent's pressure after the action: queue in, minus queue out.

@@ -627,11 +627,15 @@ def test_the_scaling_model_replays_the_benchmarks_own_task_times(benchmark_run):
         ("min_green_lr3e-4", "city_min_green", "dqn.learning_rate"),
         ("pressure_backlog_min_green", "city_min_green", "env.reward"),
         ("near", "city_min_green", "env.observation"),
+        ("queue", "city_near", "env.reward"),
+        ("pressure_near", "city_near", "env.reward"),
+        ("capped_backlog", "city_near", "env.reward"),
     ],
 )
 def test_the_above_capacity_ablations_change_one_setting_of_city(name, base, change):
     """Each changes one setting of the `city` it was measured against: the one before its
-    minimum green (``resco_city_release_backlog``) or the one with it (``city_min_green``)."""
+    minimum green (``resco_city_release_backlog``), the one with it (``city_min_green``) or the
+    one with the near counts (``city_near``, which `city` equals)."""
     variant = load_preset(ABLATION_CITIES / f"city_{name}.toml")
     assert _preset_differences(variant, load_preset(ABLATION_CITIES / f"{base}.toml")) == {change}
 

@@ -153,6 +153,23 @@ def test_pressure_backlog_reward_is_the_pressure_minus_the_insertion_backlog(mak
     assert seen > 20
 
 
+def test_capped_backlog_reward_counts_the_backlog_up_to_ten_vehicles(make_env):
+    env = make_env(horizon=900, reward="neg_queue_capped_backlog")
+    assert env._read_backlog, "the reward reads the backlog"
+    env.reset(seed=2)
+    api, below, above = env.simulation.api, 0, 0
+    while env.agents:
+        _, rewards, _, _, _ = env.step({"C": 0})  # one phase: the others spill out of the network
+        if not env.agents:
+            break
+        queues = sum(api.lane.getLastStepHaltingNumber(lane) for lane in LANES)
+        backlog = sum(len(api.edge.getPendingVehicles(edge)) for edge in ENTRY_EDGES)
+        assert rewards["C"] == -(queues + min(backlog, 10))
+        below += 0 < backlog < 10
+        above += backlog > 10
+    assert below > 0 and above > 20, "the run must see a backlog on both sides of the cap"
+
+
 def test_time_to_teleport_takes_effect(make_env):
     def teleports(seconds):
         env = make_env(horizon=400, time_to_teleport=seconds)
