@@ -111,18 +111,23 @@ def test_the_presets_command(capsys):
 
 
 def test_city_is_the_learner_it_was_measured_as():
-    """Preset ``city`` resolves to the same settings as the ablation's ``city_near.toml``, the
-    name under which its results were measured; that is ``city_min_green.toml`` (``city`` until
-    2026-12-25's adoption of the near counts) with the observation alone, and that in turn
-    ``resco_city_release_backlog.toml`` (the base of the earlier ablations) with a minimum green."""
+    """Preset ``city`` resolves to the same settings as the ablation's
+    ``city_capped_backlog.toml``, the name under which its results were measured; that is
+    ``city_near.toml`` (``city`` until the capped backlog) with the reward alone, that
+    ``city_min_green.toml`` (``city`` until the near counts) with the observation alone, and
+    that ``resco_city_release_backlog.toml`` (the base of the earlier ablations) with a minimum
+    green."""
     city = load_preset("city")
-    measured = load_preset(ABLATION_CITIES / "city_near.toml")
+    measured = load_preset(ABLATION_CITIES / "city_capped_backlog.toml")
     assert _options(city) == _options(measured) and city.dqn == measured.dqn
     assert [getattr(city, k) for k in TRAIN_KEYS] == [getattr(measured, k) for k in TRAIN_KEYS]
     assert city.bases == (PRESETS_DIR / "resco.toml",)
+    near = load_preset(ABLATION_CITIES / "city_near.toml")
+    assert _options(city) == {**_options(near), "reward": "neg_queue_capped_backlog"}
+    assert city.dqn == near.dqn
     before = load_preset(ABLATION_CITIES / "city_min_green.toml")
-    assert _options(city) == {**_options(before), "observation": "queue_moving_near_phase"}
-    assert city.dqn == before.dqn
+    assert _options(near) == {**_options(before), "observation": "queue_moving_near_phase"}
+    assert near.dqn == before.dqn
     older = load_preset(ABLATION_CITIES / "resco_city_release_backlog.toml")
     assert _options(before) == {**_options(older), "min_green": 5.0} and before.dqn == older.dqn
 
