@@ -114,6 +114,13 @@ def test_waiting_reward_and_observation_are_sumos_lane_waiting_times(make_env):
     assert not plain._read_waiting, "the default observation and reward do not pay for the read"
 
 
+def _halting_and_backlog(api) -> tuple[int, int]:
+    """The single intersection's halting vehicles on its incoming lanes, and its insertion
+    backlog (vehicles waiting to enter onto its entry edges), read straight from SUMO."""
+    queues = sum(api.lane.getLastStepHaltingNumber(lane) for lane in LANES)
+    return queues, sum(len(api.edge.getPendingVehicles(edge)) for edge in ENTRY_EDGES)
+
+
 def test_backlog_reward_and_observation_count_the_vehicles_waiting_to_be_inserted(make_env):
     env = make_env(horizon=900, reward="neg_queue_backlog", observation="queue_moving_backlog_phase")
     assert env.observation_space("C").shape == (2 * 12 + 1 + 8 + 1,)
@@ -124,8 +131,7 @@ def test_backlog_reward_and_observation_count_the_vehicles_waiting_to_be_inserte
         obs, rewards, _, _, _ = env.step({"C": 0})  # one phase: the others spill out of the network
         if not env.agents:
             break
-        queues = sum(api.lane.getLastStepHaltingNumber(lane) for lane in LANES)
-        backlog = sum(len(api.edge.getPendingVehicles(edge)) for edge in ENTRY_EDGES)
+        queues, backlog = _halting_and_backlog(api)
         assert rewards["C"] == -(queues + backlog)
         assert obs["C"][24] == backlog
         seen += backlog > 0
@@ -145,9 +151,8 @@ def test_pressure_backlog_reward_is_the_pressure_minus_the_insertion_backlog(mak
         _, rewards, _, _, _ = env.step({"C": 0})  # one phase: the others spill out of the network
         if not env.agents:
             break
-        queues = sum(api.lane.getLastStepHaltingNumber(lane) for lane in LANES)
+        queues, backlog = _halting_and_backlog(api)
         outgoing = sum(api.lane.getLastStepHaltingNumber(lane) for lane in outgoing_lanes)
-        backlog = sum(len(api.edge.getPendingVehicles(edge)) for edge in ENTRY_EDGES)
         assert rewards["C"] == outgoing - queues - backlog
         seen += backlog > 0
     assert seen > 20
@@ -162,8 +167,7 @@ def test_capped_backlog_reward_counts_the_backlog_up_to_ten_vehicles(make_env):
         _, rewards, _, _, _ = env.step({"C": 0})  # one phase: the others spill out of the network
         if not env.agents:
             break
-        queues = sum(api.lane.getLastStepHaltingNumber(lane) for lane in LANES)
-        backlog = sum(len(api.edge.getPendingVehicles(edge)) for edge in ENTRY_EDGES)
+        queues, backlog = _halting_and_backlog(api)
         assert rewards["C"] == -(queues + min(backlog, 10))
         below += 0 < backlog < 10
         above += backlog > 10
