@@ -34,7 +34,9 @@ Written under ``--out``:
   runs of every baseline configuration, ``search.csv`` with their means, ``tuned.json`` with
   the options selected).
 
-Everything resumes: a finished model trains no further, evaluated runs are not rerun.
+Everything resumes: a finished model trains no further, evaluated runs are not rerun. One more
+training seed (``--seeds 0 1 2`` after ``0 1``) goes on in a finished ``--out``: only its
+training and its evaluation runs run.
 
 Scheduling: the trainings and the tuning's validation runs, which do not depend on each other,
 run in one pool (:func:`marl_tsc.pipeline.train_models`, ``alongside``), the trainings handed

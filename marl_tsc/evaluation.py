@@ -41,6 +41,7 @@ from marl_tsc.evaluation_files import (
     METRICS,
     PLOT_METRICS,
     drop_other_models,
+    merged_config,
     read_rows,
     report,
 )
@@ -218,7 +219,8 @@ class EvaluationRun:
     baselines' tuning beside the trainings: :func:`marl_tsc.pipeline.train_models`).
 
     Opening it checks every (controller, demand) (:func:`plan`), checks that ``out`` holds no
-    evaluation of another configuration, and reads the rows an earlier run finished: ``todo``
+    evaluation of another configuration (one that adds controllers goes on there:
+    :func:`marl_tsc.evaluation_files.merged_config`), and reads the rows an earlier run finished: ``todo``
     holds the :class:`EpisodeTask` still to run (give each to :func:`episode_task` in a worker),
     :meth:`record` appends one finished episode's row to ``episodes.csv`` at once (so an
     interrupted evaluation keeps it), and :meth:`finish` writes the summaries and the report.
@@ -252,19 +254,15 @@ class EvaluationRun:
                 for name, options in self.controller_options.items()
             },
         }
-        config_path = self.out / "config.json"
-        if config_path.exists():
-            previous = json.loads(config_path.read_text())
-            if previous != json.loads(json.dumps(config)):
-                raise ValueError(
-                    f"{self.out} holds an evaluation with another configuration ({previous}); "
-                    "use a new --out or delete the folder"
-                )
-        self.out.mkdir(parents=True, exist_ok=True)
-        write_json(config_path, config)
         self.episodes = self.out / "episodes.csv"
         models = {t.controller: t.model for t in self.tasks}
-        self.rows = drop_other_models(self.episodes, read_rows(self.episodes), models)
+        config_path = self.out / "config.json"
+        rows = read_rows(self.episodes)
+        evaluated = {r["controller"] for r in rows}
+        config = merged_config(config_path, config, self.controllers, evaluated)
+        self.out.mkdir(parents=True, exist_ok=True)
+        write_json(config_path, config)
+        self.rows = drop_other_models(self.episodes, rows, models)
         done = {_row_key(r) for r in self.rows}
         self.todo = [t for t in self.tasks if _task_key(t) not in done]
         self.failures: list[Outcome] = []

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import sys
 from collections.abc import Sequence
 from dataclasses import asdict
@@ -73,6 +74,34 @@ def read_rows(path: Path) -> list[dict]:
     if cut or len(good) != len(rows) or (rows and list(rows[0]) != columns):
         write_csv(path, good, columns)
     return good
+
+
+def merged_config(path: Path, config: dict, controllers: Sequence[str], evaluated: set[str]) -> dict:
+    """The ``config.json`` to write for an evaluation of ``config`` into the folder of ``path``,
+    which may hold an earlier one; ``controllers``: those evaluated now; ``evaluated``: those
+    with rows in its ``episodes.csv``. An evaluation that adds controllers (one more training seed of a
+    benchmark, one more baseline) goes on in the same folder: the earlier rows stay and only the
+    new controllers run. Refused (``ValueError`` naming the folder and what differs) where a row
+    already written would mean something else now: another network, evaluation seed or env
+    options, or other options of a controller that has rows."""
+    if not path.exists():
+        return config
+    previous = json.loads(path.read_text(encoding="utf-8"))
+    config = json.loads(json.dumps(config))  # tuples as lists, as the file holds them
+    old_options = previous.get("controller_options", {})
+    new_options = config["controller_options"]
+    differ = [k for k in ("net", "seed", "env_options") if previous.get(k) != config[k]]
+    differ += [
+        f"options of {name}"
+        for name in sorted(evaluated & set(controllers))
+        if old_options.get(name, {}) != new_options.get(name, {})
+    ]
+    if differ:
+        raise ValueError(
+            f"{path.parent} holds an evaluation with another configuration ({', '.join(differ)} "
+            f"differ; it holds {previous}); use a new --out or delete the folder"
+        )
+    return {**config, "controller_options": {**old_options, **new_options}}
 
 
 def drop_other_models(path: Path, rows: list[dict], models: dict[str, str]) -> list[dict]:

@@ -7,6 +7,7 @@ import dataclasses
 import json
 import math
 import re
+import shutil
 import subprocess
 import sys
 
@@ -169,6 +170,25 @@ def test_a_second_call_resumes_without_rework(benchmark_run, tiny_sumocfg, capsy
     assert model.stat().st_mtime_ns == stamp, "a finished model trains no further"
     report = (benchmark_run / "report.md").read_text()
     assert re.search(r"It found 2 of 2 models trained and (\d+) of \1 evaluation runs done before it", report)
+
+
+@SHARED
+def test_one_more_training_seed_goes_on_in_a_finished_folder(benchmark_run, tiny_sumocfg, tmp_path):
+    """Seed 2 added to a finished two-seed benchmark: it trains and is evaluated alone; the
+    models, tuning and evaluation rows already there are kept, not redone."""
+    out = tmp_path / "bench"
+    shutil.copytree(benchmark_run, out)
+    rows_before = _csv(out / "tiny" / "eval" / "episodes.csv")
+    stamp = (out / "tiny" / "models" / "s0" / "model.pt").stat().st_mtime_ns
+    argv = ["--net", str(tiny_sumocfg), "--seeds", "0", "1", "2", "--episodes", "2", "--runs", "2"]
+    assert main([*argv, "--out", str(out), "--workers", "2", "--no-progress"]) == 0
+    rows = _csv(out / "tiny" / "eval" / "episodes.csv")
+    assert rows[: len(rows_before)] == rows_before
+    assert [r["controller"] for r in rows[len(rows_before) :]] == ["dqn_s2", "dqn_s2"]
+    assert (out / "tiny" / "models" / "s0" / "model.pt").stat().st_mtime_ns == stamp
+    seeds = {r["training_seed"] for r in _csv(out / "summary.csv") if r["controller"] == "dqn"}
+    assert seeds == {"0", "1", "2"}
+    assert "It found 2 of 3 models trained" in (out / "report.md").read_text()
 
 
 @pytest.mark.parametrize(

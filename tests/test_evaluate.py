@@ -164,6 +164,24 @@ def test_resume_with_another_configuration_is_refused(tmp_path):
         )
 
 
+def test_an_evaluation_that_adds_a_controller_goes_on_in_its_folder(tmp_path):
+    """One more controller (a benchmark's extra training seed) runs alone beside the rows kept;
+    other options for a controller that has rows are refused, naming it."""
+
+    def again(controllers, options):
+        return ev.evaluate("single", ["P1"], controllers, runs=1, out=tmp_path, workers=1, env_options=TINY,
+                           progress=False, reference=None, controller_options=options)  # fmt: skip
+
+    again(["max_wave"], {"max_wave": {"range_m": 50.0}})
+    added = again(
+        ["max_wave", "max_pressure"], {"max_wave": {"range_m": 50.0}, "max_pressure": {"weighting": "lane"}}
+    )
+    assert added.ran == 1 and {r["controller"] for r in added.rows} == {"max_wave", "max_pressure"}
+    with pytest.raises(ValueError, match=r"options of max_pressure differ"):
+        again(["max_pressure"], {"max_pressure": {"weighting": "link"}})
+    assert again(["max_wave"], {"max_wave": {"range_m": 50.0}}).ran == 0  # one left out: no conflict
+
+
 def test_unknown_names_list_the_valid_ones(tmp_path):
     with pytest.raises(ControllerError, match=r"\['sotl'\].*'delay_based'"):
         ev.plan("single", ["P1"], ["sotl"], runs=1)
