@@ -148,6 +148,32 @@ def negative_queue_and_capped_backlog(previous: TrafficState, state: TrafficStat
 negative_queue_and_capped_backlog.reads = ("backlog",)
 
 
+SWITCH_COST = 5.0  # vehicles: what ``neg_queue_capped_backlog_switch`` charges per change of green
+
+
+@register_reward("neg_queue_capped_backlog_switch")
+def negative_queue_capped_backlog_and_switch(previous: TrafficState, state: TrafficState) -> np.ndarray:
+    """``neg_queue_capped_backlog`` minus a cost for each change of green.
+
+    ## Reward
+    ``R_t = -(L_{t+1} + min(B_{t+1}, 10)) - 5 [p_{t+1} != p_t]``: the capped-backlog reward,
+    less :data:`SWITCH_COST` (5 vehicles) on the steps in which the agent's green phase
+    changed (``p``: :attr:`marl_tsc.state.TrafficState.phase` at the two decision steps). Units:
+    vehicles. Each change costs a yellow in which no movement has green; under the queue alone
+    a learner pays for that only through the queues it leaves, which at 5-s steps it underrates
+    (it switched twice as often as tuned max_wave on arterial4x4). A light-switch term of this
+    kind is part of IntelliLight's reward (Wei et al., KDD 2018). Not the paper's reward.
+
+    Returns:
+        float32 array of shape (n_agents,).
+    """
+    switched = (state.phase != previous.phase).astype(np.float32)
+    return (negative_queue_and_capped_backlog(previous, state) - SWITCH_COST * switched).astype(np.float32)
+
+
+negative_queue_capped_backlog_and_switch.reads = ("backlog",)
+
+
 @register_reward("pressure")
 def negative_pressure(previous: TrafficState, state: TrafficState) -> np.ndarray:
     """Minus the agent's pressure after the action: queue in, minus queue out.

@@ -650,12 +650,14 @@ def test_the_scaling_model_replays_the_benchmarks_own_task_times(benchmark_run):
         ("queue", "city_near", "env.reward"),
         ("pressure_near", "city_near", "env.reward"),
         ("capped_backlog", "city_near", "env.reward"),
+        ("min_green10", "city_capped_backlog", "env.min_green"),
+        ("switch_cost", "city_capped_backlog", "env.reward"),
     ],
 )
 def test_the_above_capacity_ablations_change_one_setting_of_city(name, base, change):
     """Each changes one setting of the `city` it was measured against: the one before its
     minimum green (``resco_city_release_backlog``), the one with it (``city_min_green``) or the
-    one with the near counts (``city_near``, which `city` equals)."""
+    one with the near counts (``city_near``) or `city` itself (``city_capped_backlog``)."""
     variant = load_preset(ABLATION_CITIES / f"city_{name}.toml")
     assert _preset_differences(variant, load_preset(ABLATION_CITIES / f"{base}.toml")) == {change}
 

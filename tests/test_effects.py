@@ -174,6 +174,24 @@ def test_capped_backlog_reward_counts_the_backlog_up_to_ten_vehicles(make_env):
     assert below > 0 and above > 20, "the run must see a backlog on both sides of the cap"
 
 
+def test_switch_cost_reward_charges_five_vehicles_for_each_change_of_green(make_env):
+    env = make_env(horizon=600, reward="neg_queue_capped_backlog_switch")
+    assert env._read_backlog, "the reward reads the backlog"
+    _, infos = env.reset(seed=2)
+    api, switched, held = env.simulation.api, 0, 0
+    for step in range(200):
+        phase = infos["C"]["phase"]
+        action = 0 if step % 6 < 3 else 1  # three steps on each of two phases
+        _, rewards, _, _, infos = env.step({"C": action})
+        if not env.agents:
+            break
+        queues, backlog = _halting_and_backlog(api)
+        change = infos["C"]["phase"] != phase
+        assert rewards["C"] == -(queues + min(backlog, 10)) - 5.0 * change
+        switched, held = switched + change, held + (not change)
+    assert switched > 10 and held > 10, "the run must both change its green and hold it"
+
+
 def test_time_to_teleport_takes_effect(make_env):
     def teleports(seconds):
         env = make_env(horizon=400, time_to_teleport=seconds)
