@@ -160,8 +160,8 @@ def negative_queue_capped_backlog_and_switch(previous: TrafficState, state: Traf
     less :data:`SWITCH_COST` (5 vehicles) on the steps in which the agent's green phase
     changed (``p``: :attr:`marl_tsc.state.TrafficState.phase` at the two decision steps). Units:
     vehicles. Each change costs a yellow in which no movement has green; under the queue alone
-    a learner pays for that only through the queues it leaves, which at 5-s steps it underrates
-    (it switched twice as often as tuned max_wave on arterial4x4). A light-switch term of this
+    a learner pays for that only through the queues it leaves (on arterial4x4 ``city`` changed
+    green 206 times per junction-hour, tuned max_wave 51). A light-switch term of this
     kind is part of IntelliLight's reward (Wei et al., KDD 2018). Not the paper's reward.
 
     Returns:
