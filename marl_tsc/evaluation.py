@@ -220,10 +220,11 @@ class EvaluationRun:
 
     Opening it checks every (controller, demand) (:func:`plan`), checks that ``out`` holds no
     evaluation of another configuration (one that adds controllers goes on there:
-    :func:`marl_tsc.evaluation_files.merged_config`), and reads the rows an earlier run finished: ``todo``
-    holds the :class:`EpisodeTask` still to run (give each to :func:`episode_task` in a worker),
-    :meth:`record` appends one finished episode's row to ``episodes.csv`` at once (so an
-    interrupted evaluation keeps it), and :meth:`finish` writes the summaries and the report.
+    :func:`marl_tsc.evaluation_files.merged_config`), and reads the rows an earlier run
+    finished: ``todo`` holds the :class:`EpisodeTask` still to run (give each to
+    :func:`episode_task` in a worker), :meth:`record` appends one finished episode's row to
+    ``episodes.csv`` at once (so an interrupted evaluation keeps it), and :meth:`finish` writes
+    the summaries and the report.
     The arguments are :func:`evaluate`'s; ``wall_s`` counts from opening to finishing."""
 
     def __init__(

@@ -79,9 +79,9 @@ def read_rows(path: Path) -> list[dict]:
 def merged_config(path: Path, config: dict, controllers: Sequence[str], evaluated: set[str]) -> dict:
     """The ``config.json`` to write for an evaluation of ``config`` into the folder of ``path``,
     which may hold an earlier one; ``controllers``: those evaluated now; ``evaluated``: those
-    with rows in its ``episodes.csv``. An evaluation that adds controllers (one more training seed of a
-    benchmark, one more baseline) goes on in the same folder: the earlier rows stay and only the
-    new controllers run. Refused (``ValueError`` naming the folder and what differs) where a row
+    with rows in its ``episodes.csv``. An evaluation that adds controllers (one more training
+    seed of a benchmark, one more baseline) goes on in the same folder: the earlier rows stay
+    and only the new controllers run. Refused (``ValueError`` naming the folder and what differs) where a row
     already written would mean something else now: another network, evaluation seed or env
     options, or other options of a controller that has rows."""
     if not path.exists():
@@ -101,7 +101,11 @@ def merged_config(path: Path, config: dict, controllers: Sequence[str], evaluate
             f"{path.parent} holds an evaluation with another configuration ({', '.join(differ)} "
             f"differ; it holds {previous}); use a new --out or delete the folder"
         )
-    return {**config, "controller_options": {**old_options, **new_options}}
+    # the controllers run now are recorded with the options they run with (none: no entry);
+    # the others keep the entry that their rows were written under
+    kept = {name: options for name, options in old_options.items() if name not in controllers}
+    now = {name: options for name, options in new_options.items() if name in controllers}
+    return {**config, "controller_options": {**kept, **now}}
 
 
 def drop_other_models(path: Path, rows: list[dict], models: dict[str, str]) -> list[dict]:

@@ -180,6 +180,10 @@ def test_an_evaluation_that_adds_a_controller_goes_on_in_its_folder(tmp_path):
     with pytest.raises(ValueError, match=r"options of max_pressure differ"):
         again(["max_pressure"], {"max_pressure": {"weighting": "link"}})
     assert again(["max_wave"], {"max_wave": {"range_m": 50.0}}).ran == 0  # one left out: no conflict
+    # options given for a controller that does not run now must not replace those its rows hold
+    again(["max_wave"], {"max_wave": {"range_m": 50.0}, "max_pressure": {"weighting": "link"}})
+    with pytest.raises(ValueError, match=r"options of max_pressure differ"):
+        again(["max_pressure"], {"max_pressure": {"weighting": "link"}})
 
 
 def test_unknown_names_list_the_valid_ones(tmp_path):
