@@ -81,13 +81,11 @@ def merged_config(path: Path, config: dict, controllers: Sequence[str], evaluate
     which may hold an earlier one; ``controllers``: those evaluated now; ``evaluated``: those
     with rows in its ``episodes.csv``. An evaluation that adds controllers (one more training
     seed of a benchmark, one more baseline) goes on in the same folder: the earlier rows stay
-    and only the new controllers run. Refused (``ValueError`` naming the folder and what differs) where a row
-    already written would mean something else now: another network, evaluation seed or env
-    options, or other options of a controller that has rows."""
-    if not path.exists():
-        return config
-    previous = json.loads(path.read_text(encoding="utf-8"))
+    and only the new controllers run. Refused (``ValueError`` naming the folder and what
+    differs) where a row already written would mean something else now: another network,
+    evaluation seed or env options, or other options of a controller that has rows."""
     config = json.loads(json.dumps(config))  # tuples as lists, as the file holds them
+    previous = json.loads(path.read_text(encoding="utf-8")) if path.exists() else config
     old_options = previous.get("controller_options", {})
     new_options = config["controller_options"]
     differ = [k for k in ("net", "seed", "env_options") if previous.get(k) != config[k]]
